@@ -1,0 +1,21 @@
+"""taichi_dem: discrete element simulation of spherical grains on Taichi.
+
+The public API::
+
+    import taichi_dem as td
+    sim = td.Simulation(td.Material(), td.Effects(rolling="sds"), dt=1e-6)
+    sim.add_wall(td.Drum(radius=0.025, length=0.01, angular_velocity=3.14))
+    sim.add_particles(positions)
+    sim.step(100)
+    snap = sim.snapshot()
+"""
+from .backend import init
+from .material import ROLLING_MODELS, Effects, Material
+from .simulation import NonFiniteStateError, Simulation
+from .timestep import contact_time, critical_dt, dt_fraction, restitution
+from .walls import Drum, PlaneWall
+
+__all__ = [
+    "Drum", "Effects", "Material", "NonFiniteStateError", "PlaneWall", "ROLLING_MODELS",
+    "Simulation", "contact_time", "critical_dt", "dt_fraction", "init", "restitution",
+]

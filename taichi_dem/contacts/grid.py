@@ -1,0 +1,165 @@
+"""Neighbour search: a hashed uniform grid, filled by a counting sort.
+
+Cells are cubes of side at least ``2 R_max + skin`` (exactly tiling each
+periodic axis), so every pair within the Verlet reach ``R_i + R_j + skin``
+lies in the same or an adjacent cell. Cell coordinates are hashed into a
+table of ``2^k >= 2N`` buckets, so the domain is unbounded (a drum far from
+the origin costs nothing extra); a bucket may hold grains of several cells,
+and a grain is taken as a neighbour only if its own cell is the one being
+scanned, so hash collisions never duplicate a pair.
+
+One rebuild is one kernel launch: save the old lists, count grains per
+bucket, prefix-sum the counts (per block in parallel, then the block sums),
+scatter grain indices, then build each grain's sorted partner list and carry
+the history over. The lists are rebuilt when any grain has moved more than
+``skin / 2`` since the last build.
+"""
+
+import math
+
+import taichi as ti
+
+from ..fields import FieldGroup
+
+SCAN_BLOCK = 1024  # buckets per block of the two-level prefix sum
+
+
+@ti.data_oriented
+class HashGrid:
+    """Bucket arrays of the counting sort for ``n`` grains."""
+
+    def __init__(self, n: int, cell_size: float, skin: float, periodic, real):
+        self.n = n
+        self.real = real
+        self.periodic = periodic
+        self.n_buckets = max(SCAN_BLOCK, 1 << int(math.ceil(math.log2(max(2 * n, 2)))))
+        self.n_blocks = self.n_buckets // SCAN_BLOCK
+        cells = []
+        sizes = []
+        for a in range(3):
+            if periodic.flags[a]:
+                m = periodic.cells_along(a, cell_size)
+                if m < 3:
+                    raise ValueError(
+                        f"periodic length along {'xyz'[a]} is {periodic.length_values[a]:.4g} m; "
+                        f"it must be at least 3 grid cells = 3 x (2 R_max + skin) = {3 * cell_size:.4g} m")
+                cells.append(m)
+                sizes.append(periodic.length_values[a] / m)
+            else:
+                cells.append(0)
+                sizes.append(cell_size)
+        self.cells_per_axis = tuple(cells)   # periodic axes only (0 elsewhere)
+        self.cell_sizes = tuple(sizes)
+        self.skin_value = skin
+        g = self._group = FieldGroup()
+        self.inv_cell = g.vector(real)                      # 1 / cell side per axis [1/m]
+        self.origin = g.vector(real)                        # grid origin [m]
+        self.skin = g.scalar(real)                          # Verlet skin [m]
+        self.cell = g.vector(ti.i32, (n,))                  # cell coordinates of grain i
+        self.bucket = g.scalar(ti.i32, (n,))                # hash bucket of grain i
+        self.bucket_count = g.scalar(ti.i32, (self.n_buckets,))
+        self.bucket_start = g.scalar(ti.i32, (self.n_buckets,))
+        self.cursor = g.scalar(ti.i32, (self.n_buckets,))
+        self.block_sum = g.scalar(ti.i32, (self.n_blocks,))
+        self.sorted = g.scalar(ti.i32, (n,))                # grain indices grouped by bucket
+        self.max_needed = g.scalar(ti.i32)                  # most candidates any grain had
+        g.finalize()
+        self.inv_cell[None] = [1.0 / s for s in sizes]
+        self.origin[None] = [periodic.lo_values[a] if periodic.flags[a] else 0.0 for a in range(3)]
+        self.skin[None] = skin
+
+    def destroy(self):
+        self._group.destroy()
+
+    @ti.func
+    def hash(self, c):
+        h = (ti.cast(c[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(c[1], ti.u32) * ti.u32(19349663)) \
+            ^ (ti.cast(c[2], ti.u32) * ti.u32(83492791))
+        return ti.cast(h & ti.u32(self.n_buckets - 1), ti.i32)
+
+    @ti.func
+    def wrap_cell(self, c):
+        for a in ti.static(range(3)):
+            if ti.static(self.periodic.flags[a]):
+                m = ti.static(self.cells_per_axis[a])
+                c[a] = (c[a] % m + m) % m
+        return c
+
+    @ti.func
+    def cell_of(self, r):
+        c = ti.Vector([0, 0, 0])
+        for a in ti.static(range(3)):
+            c[a] = ti.cast(ti.floor((r[a] - self.origin[None][a]) * self.inv_cell[None][a]), ti.i32)
+        return self.wrap_cell(c)
+
+    @ti.kernel
+    def build(self, state: ti.template(), pool: ti.template(), old: ti.template(),
+              save_old: ti.template()) -> ti.i32:
+        """Rebuild every grain's partner list into ``pool``; return the largest count needed.
+
+        ``old`` holds the previous lists in its ``old_*`` buffers (saved first
+        when ``save_old``); a return above ``pool.capacity`` means the pool must grow.
+        """
+        self.max_needed[None] = 0
+        # 1. keep the previous lists and their history
+        if ti.static(save_old):
+            for i in range(self.n):
+                pool.save_lists(i)
+        # 2. count grains per bucket
+        for b in range(self.n_buckets):
+            self.bucket_count[b] = 0
+            self.cursor[b] = 0
+        for i in range(self.n):
+            r = state.position[i]
+            state.position_at_build[i] = r
+            c = self.cell_of(r)
+            self.cell[i] = c
+            b = self.hash(c)
+            self.bucket[i] = b
+            ti.atomic_add(self.bucket_count[b], 1)
+        # 3. exclusive prefix sum of the counts: within blocks, then over block sums
+        for blk in range(self.n_blocks):
+            s = 0
+            for t in range(SCAN_BLOCK):
+                b = blk * SCAN_BLOCK + t
+                self.bucket_start[b] = s
+                s += self.bucket_count[b]
+            self.block_sum[blk] = s
+        for _ in range(1):
+            s = 0
+            for blk in range(self.n_blocks):
+                total = self.block_sum[blk]
+                self.block_sum[blk] = s
+                s += total
+        for b in range(self.n_buckets):
+            self.bucket_start[b] += self.block_sum[b // SCAN_BLOCK]
+        # 4. scatter grain indices into their buckets
+        for i in range(self.n):
+            b = self.bucket[i]
+            slot = ti.atomic_add(self.cursor[b], 1)
+            self.sorted[self.bucket_start[b] + slot] = i
+        # 5. each grain's partners within reach, sorted, with their history carried over
+        for i in range(self.n):
+            r_i = state.position[i]
+            reach_i = state.radius[i] + self.skin[None]
+            c_i = self.cell[i]
+            found = 0
+            for o in range(27):
+                nc = self.wrap_cell(c_i + ti.Vector([o % 3 - 1, (o // 3) % 3 - 1, o // 9 - 1]))
+                b = self.hash(nc)
+                for idx in range(self.bucket_start[b], self.bucket_start[b] + self.bucket_count[b]):
+                    j = self.sorted[idx]
+                    c_j = self.cell[j]
+                    if j != i and c_j[0] == nc[0] and c_j[1] == nc[1] and c_j[2] == nc[2]:
+                        d = self.periodic.min_image(r_i - state.position[j])
+                        reach = reach_i + state.radius[j]
+                        if d.norm_sqr() < reach * reach:
+                            if found < pool.capacity:
+                                pool.partner[i, found] = j
+                            found += 1
+            ti.atomic_max(self.max_needed[None], found)
+            kept = ti.min(found, pool.capacity)
+            pool.count[i] = kept
+            pool.sort_partners(i, kept)
+            pool.carry_history(i, old)
+        return self.max_needed[None]

@@ -1,0 +1,48 @@
+"""Groups of Taichi fields allocated together and freed together.
+
+Every simulation (and every contact pool, which is re-allocated when it
+grows) owns one group, so that building several simulations in one process,
+or growing a pool, does not leak the memory of the old fields.
+"""
+from __future__ import annotations
+
+import taichi as ti
+
+_AXES = {1: ti.i, 2: ti.ij, 3: ti.ijk}
+
+
+class FieldGroup:
+    """Fields declared one by one, then materialised with :meth:`finalize`."""
+
+    def __init__(self):
+        self._builder = ti.FieldsBuilder()
+        self._tree = None
+
+    def _place(self, field, shape):
+        shape = tuple(max(int(s), 1) for s in shape)
+        if shape:
+            self._builder.dense(_AXES[len(shape)], shape).place(field)
+        else:
+            self._builder.place(field)
+        return field
+
+    def scalar(self, dtype, shape=()):
+        """A scalar field of ``dtype`` and ``shape`` (empty dimensions become 1)."""
+        return self._place(ti.field(dtype), shape)
+
+    def vector(self, dtype, shape=(), n=3):
+        """A field of ``n``-vectors."""
+        return self._place(ti.Vector.field(n, dtype), shape)
+
+    def struct(self, members: dict, shape=()):
+        """A struct field with the given members."""
+        return self._place(ti.Struct.field(members), shape)
+
+    def finalize(self):
+        self._tree = self._builder.finalize()
+        return self
+
+    def destroy(self):
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None

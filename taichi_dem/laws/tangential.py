@@ -1,0 +1,53 @@
+"""Tangential force, eqs. (2)-(4): Cundall-Strack spring-dashpot with Coulomb cap.
+
+History: ``xi_t`` (vec3, m), the tangential spring elongation, one per contact.
+The sign of eq. (4) is MODEL.md's corrected one: the capped force keeps the
+direction of the trial force.
+"""
+import taichi as ti
+
+
+@ti.func
+def rotate_into_plane(history, n):
+    """Project ``history`` onto the plane normal to unit ``n``, keeping its length.
+
+    A history parallel to ``n`` (no in-plane part) becomes zero.
+    """
+    in_plane = history - history.dot(n) * n
+    old_length = history.norm()
+    new_length = in_plane.norm()
+    result = in_plane * 0
+    if new_length > 0:
+        result = in_plane * (old_length / new_length)
+    return result
+
+
+@ti.func
+def sliding_velocity(v_ij, v_n, n, spin_i, spin_j):
+    """Eq. (2): ``v_t = v_ij - v_n n - (R_i omega_i x n + R_j omega_j x n)``.
+
+    ``spin_i = R_i omega_i x n``; ``spin_j`` likewise, or zero for a wall whose
+    velocity is already in ``v_ij``. The bracketed sum is commutative, so the
+    partner's evaluation is the exact negative (Newton's third law to the bit).
+    """
+    return v_ij - v_n * n - (spin_i + spin_j)
+
+
+@ti.func
+def tangential_force(xi_t, v_t, n, f_n_abs, k_t, gamma_t, mu, dt):
+    """Eqs. (3)-(4): force on grain i [N] and the updated spring ``xi_t`` [m].
+
+    The history is first rotated into the current contact plane, then
+    integrated (``xi_t += v_t dt``). While sliding (``|F_t*| > mu |F_n|``) the
+    force is capped and the spring reset to ``-(F_t + gamma_t v_t) / k_t``.
+    A zero trial force gives a zero force (no division by zero).
+    """
+    xi = rotate_into_plane(xi_t, n) + v_t * dt
+    f_t = -k_t * xi - gamma_t * v_t
+    trial = f_t.norm()
+    cap = mu * f_n_abs
+    if trial > cap:
+        f_t = f_t * (cap / trial)
+        if k_t > 0:
+            xi = -(f_t + gamma_t * v_t) / k_t
+    return f_t, xi

@@ -1,0 +1,282 @@
+"""Simulation: built once from (material, effects, walls, grains), then stepped.
+
+Data flows one way: parameters -> particles -> contacts -> forces ->
+integrate. Everything the scene does not ask for (tangential friction, a
+rolling model, gravity, walls, periodic axes) is a compile-time ``ti.static``
+branch that is never compiled and whose fields are never allocated.
+"""
+
+import numpy as np
+import taichi as ti
+
+from . import backend, timestep
+from ._validate import choice, count, points, real
+from .contacts.grid import HashGrid
+from .contacts.pool import ContactPool
+from .contacts.response import pair_loads, wall_loads
+from .fields import FieldGroup
+from .material import Effects, Material
+from .periodic import Periodic, parse_periodic
+from .state import ParticleState
+from .walls import WALL_TYPES, Drum, WallSet
+
+PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
+_REBUILD = 1
+_NONFINITE = 2
+
+
+class NonFiniteStateError(FloatingPointError):
+    """The state went non-finite; the message names the step, the grain and the quantity."""
+
+
+@ti.data_oriented
+class Simulation:
+    """A DEM simulation of spherical grains with the Voigt contact model.
+
+    Args:
+        material: :class:`Material` (default: Table 1).
+        effects: :class:`Effects` (default: everything on, gravity -z).
+        dt: time step [s] (default ``t_c / 50`` of two default grains); must be
+            below the stability bound (:func:`taichi_dem.timestep.critical_dt`).
+        precision: ``"f32"`` or ``"f64"``.
+        periodic: periodic axes, e.g. ``{"x": (0.0, 0.022)}``, or ``None``.
+        skin: Verlet skin [m] (default 0.2 x the smallest radius): the lists
+            hold pairs within ``R_i + R_j + skin`` and are rebuilt when a grain
+            has moved ``skin / 2``. ``0`` rebuilds every step.
+        contacts_per_grain: initial capacity of each grain's partner list
+            (it grows on demand).
+
+    Walls and grains may be added in any order before the first ``step``;
+    the fields are allocated and the kernels compiled then.
+    """
+
+    def __init__(self, material: Material | None = None, effects: Effects | None = None,
+                 dt: float | None = None, precision: str = "f64", periodic=None,
+                 skin: float | None = None, contacts_per_grain: int = 16):
+        material = Material() if material is None else material
+        effects = Effects() if effects is None else effects
+        if not isinstance(material, Material):
+            raise TypeError(f"material must be a taichi_dem.Material, got {type(material).__name__}")
+        if not isinstance(effects, Effects):
+            raise TypeError(f"effects must be a taichi_dem.Effects, got {type(effects).__name__}")
+        self.material = material
+        self.effects = effects
+        self.precision = choice("precision", precision, tuple(PRECISIONS))
+        self.dt = timestep.check_dt(timestep.dt_fraction(material, 50.0) if dt is None else dt,
+                                    material, effects)
+        parse_periodic(periodic)  # validate now, allocate later
+        self.periodic_spec = None if periodic is None else dict(periodic)
+        if skin is not None and real("skin", skin) < 0:
+            raise ValueError(f"skin must be >= 0 [m], got {skin!r}")
+        self.skin_request = skin
+        self.contacts_per_grain = count("contacts_per_grain", contacts_per_grain)
+        if self.contacts_per_grain < 1:
+            raise ValueError("contacts_per_grain must be >= 1")
+        self.walls: list = []
+        self._drum_speed: dict = {}
+        self._drum_angle: dict = {}
+        self._chunks: list = []
+        self._built = False
+        self.steps = 0
+        self.rebuilds = 0
+
+    # ---------------------------------------------------------------- set-up
+    def add_wall(self, wall) -> int:
+        """Add a :class:`PlaneWall` or :class:`Drum`; return its index."""
+        if not isinstance(wall, WALL_TYPES):
+            raise TypeError(f"wall must be a PlaneWall or Drum, got {type(wall).__name__}")
+        self._require_not_built("add_wall")
+        self.walls.append(wall)
+        k = len(self.walls) - 1
+        if isinstance(wall, Drum):
+            self._drum_speed[k] = wall.angular_velocity
+            self._drum_angle[k] = 0.0
+        return k
+
+    def add_particles(self, position, velocity=None, angular_velocity=None, radius=None) -> slice:
+        """Add N grains; return the slice of their indices.
+
+        Args:
+            position: (N, 3) centres [m].
+            velocity, angular_velocity: (N, 3) [m/s], [rad/s] (default zero).
+            radius: scalar or (N,) [m] (default ``material.radius``).
+        """
+        self._require_not_built("add_particles")
+        pos = points("position", position)
+        n = pos.shape[0]
+        vel = np.zeros_like(pos) if velocity is None else points("velocity", velocity, n)
+        spin = np.zeros_like(pos) if angular_velocity is None else points("angular_velocity", angular_velocity, n)
+        rad = self._radii(radius, n)
+        start = self.n_particles
+        self._chunks.append((pos, vel, spin, np.zeros_like(pos), rad))
+        return slice(start, start + n)
+
+    def _radii(self, radius, n):
+        if radius is None:
+            return np.full(n, self.material.radius)
+        arr = np.asarray(radius)
+        if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+            raise TypeError(f"radius must be a real scalar or an (N,) array, got dtype {arr.dtype}")
+        arr = np.broadcast_to(arr.astype(np.float64), (n,)) if arr.ndim == 0 else arr.astype(np.float64)
+        if arr.shape != (n,):
+            raise ValueError(f"radius must be a scalar or have shape ({n},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise ValueError("radius must be finite and > 0 [m] for every grain")
+        return arr.copy()
+
+    def set_drum_speed(self, wall: int, angular_velocity: float):
+        """Set the angular velocity [rad/s] of the drum added as wall index ``wall``."""
+        if wall not in self._drum_speed:
+            raise ValueError(f"wall must be the index of a Drum, one of {sorted(self._drum_speed)}, got {wall!r}")
+        omega = real("angular_velocity", angular_velocity)
+        self._drum_speed[wall] = omega
+        if self._built:
+            self._wall_set.drum[self._drum_order[wall]].omega = omega
+
+    def drum_speed(self, wall: int) -> float:
+        """Angular velocity [rad/s] of drum ``wall``."""
+        return self._drum_speed[wall]
+
+    def drum_angle(self, wall: int) -> float:
+        """Angle [rad] the drum ``wall`` has turned through since the start."""
+        return self._drum_angle[wall]
+
+    def _require_not_built(self, what):
+        if self._built:
+            raise RuntimeError(f"{what} must come before the first step()")
+
+    @property
+    def n_particles(self) -> int:
+        return sum(len(c[0]) for c in self._chunks)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.steps * self.dt
+
+    # ---------------------------------------------------------------- build
+    def build(self):
+        """Allocate the fields and build the neighbour lists (done by the first step)."""
+        if self._built:
+            return
+        n = self.n_particles
+        if n == 0:
+            raise ValueError("add_particles before stepping: the simulation has no grains")
+        backend.ensure_initialized()
+        pos, vel, spin, angle, rad = (np.concatenate(a) for a in zip(*self._chunks))
+        r_min, r_max = float(rad.min()), float(rad.max())
+        timestep.check_dt(self.dt, self.material, self.effects, radius=r_min)
+        self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
+        self.real = PRECISIONS[self.precision]
+        g = self._group = FieldGroup()
+        self.state = ParticleState(g, n, self.real)
+        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects)
+        self._drum_order = {k: m for m, k in enumerate(sorted(self._drum_speed))}
+        self.periodic = Periodic(g, self.periodic_spec, self.real)
+        vec = ti.types.vector(3, self.real)
+        self.coef = g.struct({name: self.real for name in (
+            "k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r",
+            "dt", "half_skin_sq")} | {"gravity": vec})
+        self._rebuild_flag = g.scalar(ti.i32)
+        self._bad_grain = g.scalar(ti.i32)
+        g.finalize()
+        self.state.load(pos, vel, spin, angle, rad, self.material.density)
+        self._wall_set.load()
+        for k, omega in self._drum_speed.items():
+            self._wall_set.drum[self._drum_order[k]].omega = omega
+        self.periodic.load()
+        m = self.material
+        for name in ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r"):
+            setattr(self.coef[None], name, getattr(m, name))
+        self.coef[None].dt = self.dt
+        self.coef[None].half_skin_sq = (0.5 * self.skin) ** 2
+        self.coef[None].gravity = self.effects.gravity or (0.0, 0.0, 0.0)
+        self._bad_grain[None] = n
+        self.grid = HashGrid(n, 2.0 * r_max + self.skin, self.skin, self.periodic, self.real)
+        self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
+        self._built = True
+        self._rebuild(save_old=True)
+
+    def _rebuild(self, save_old=True):
+        """Rebuild the partner lists, growing the pool until every grain's list fits."""
+        needed = self.grid.build(self.state, self.pool, self.pool, save_old)
+        while needed > self.pool.capacity:
+            bigger = self.pool.grown(needed, self.effects)
+            needed = self.grid.build(self.state, bigger, self.pool, False)
+            self.pool.destroy()
+            self.pool = bigger
+        self.rebuilds += 1
+
+    # ---------------------------------------------------------------- step
+    @ti.kernel
+    def _advance(self, pool: ti.template()) -> ti.i32:
+        # 1. loads: each grain gathers its contact and wall forces (no atomics)
+        for i in range(self.state.n):
+            c = self.coef[None]
+            force, torque = pair_loads(i, self.state, pool, self.periodic, c, self.effects)
+            if ti.static(self._wall_set.n_surfaces > 0):
+                f_w, t_w = wall_loads(i, self.state, self._wall_set, c, self.effects)
+                force += f_w
+                torque += t_w
+            self.state.force[i] = force
+            self.state.torque[i] = torque
+        # 2. symplectic Euler: new velocities from the loads, then positions from the new velocities
+        for i in range(self.state.n):
+            c = self.coef[None]
+            v = self.state.velocity[i] + c.dt * self.state.force[i] * self.state.inv_mass[i]
+            if ti.static(self.effects.has_gravity):
+                v += c.dt * c.gravity
+            w = self.state.angular_velocity[i] + c.dt * self.state.torque[i] * self.state.inv_inertia[i]
+            r = self.periodic.wrap(self.state.position[i] + c.dt * v)
+            self.state.velocity[i] = v
+            self.state.angular_velocity[i] = w
+            self.state.position[i] = r
+            self.state.angle[i] += c.dt * w
+            # 3. flags: a grain moved skin/2 since the lists were built; a non-finite self.state
+            moved = self.periodic.min_image(r - self.state.position_at_build[i])
+            if moved.norm_sqr() > c.half_skin_sq:
+                self._rebuild_flag[None] = 1
+            check = r.sum() + v.sum() + w.sum()
+            if ti.math.isnan(check) or ti.math.isinf(check):
+                ti.atomic_min(self._bad_grain[None], i)
+        result = self._rebuild_flag[None]
+        if self._bad_grain[None] < self.state.n:
+            result += 2
+        self._rebuild_flag[None] = 0
+        return result
+
+    def step(self, n: int = 1):
+        """Advance ``n`` time steps."""
+        n = count("n", n)
+        self.build()
+        for _ in range(n):
+            code = self._advance(self.pool)
+            self.steps += 1
+            if code & _NONFINITE:
+                self._raise_nonfinite()
+            if code & _REBUILD:
+                self._rebuild()
+        for k in self._drum_speed:
+            self._drum_angle[k] += self._drum_speed[k] * self.dt * n
+
+    def _raise_nonfinite(self):
+        i = int(self._bad_grain[None])
+        snap = self.state.to_numpy()
+        bad = [q for q in ("position", "velocity", "angular_velocity", "force", "torque")
+               if not np.all(np.isfinite(snap[q][i]))]
+        raise NonFiniteStateError(
+            f"non-finite state at step {self.steps} (t = {self.time:.6g} s): grain {i} has "
+            f"non-finite {', '.join(bad) or 'state'} (position {snap['position'][i].tolist()}); "
+            f"check dt against the stability bound and the initial overlaps")
+
+    # ---------------------------------------------------------------- output
+    def snapshot(self) -> dict:
+        """Float64 numpy copies of the state: "position", "velocity",
+        "angular_velocity", "angle" (N, 3), "radius" (N,), and, once stepped,
+        "force" and "torque" (N, 3) of the last step."""
+        if not self._built:
+            pos, vel, spin, angle, rad = (np.concatenate(a) if self._chunks else np.zeros((0, 3))
+                                          for a in zip(*self._chunks)) if self._chunks else \
+                (np.zeros((0, 3)),) * 4 + (np.zeros(0),)
+            return {"position": pos, "velocity": vel, "angular_velocity": spin, "angle": angle, "radius": rad}
+        return self.state.to_numpy()

@@ -1,0 +1,150 @@
+"""Walls: an infinite plane and a rotating drum, as small immutable objects.
+
+A wall is a contact partner of infinite mass and radius (MODEL.md, "Walls"):
+``R* = R_i``, the contact point ``p = r_i - R_i n`` lies on the wall surface,
+and the wall's velocity at ``p`` enters the relative velocity. Each wall has
+one or more *surfaces*; a grain keeps one contact history per surface.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import taichi as ti
+
+from ._validate import finite_vector, positive, real, unit_vector
+
+
+@dataclasses.dataclass(frozen=True)
+class PlaneWall:
+    """Infinite static plane through ``point`` [m] with unit ``normal`` into the grains.
+
+    Distance of a grain centre ``r``: ``h = (r - point) . normal``; overlap
+    ``delta = R - h``; contact normal (wall to grain) ``n = normal``.
+    """
+
+    point: tuple = (0.0, 0.0, 0.0)
+    normal: tuple = (0.0, 0.0, 1.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "point", finite_vector("point", self.point))
+        object.__setattr__(self, "normal", unit_vector("normal", self.normal))
+
+    @property
+    def n_surfaces(self) -> int:
+        return 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Drum:
+    """Inner surface of a cylinder, with optional flat end walls, rotating about its axis.
+
+    Attributes:
+        center: middle of the drum on its axis [m].
+        axis: direction of the axis (normalised); rotation is right-handed about it.
+        radius: inner radius R_d [m].
+        length: axial length [m]; the end walls sit at ``center +- length/2 axis``.
+        angular_velocity: Omega [rad/s] (change it during a run with
+            ``Simulation.set_drum_speed``).
+        end_walls: include the two flat end walls (``False``: open ends, e.g.
+            with the axis periodic).
+
+    Distance of a grain centre ``r``: with ``q = r - center``, axial coordinate
+    ``z = q . axis`` and radial part ``q_r = q - z axis`` of length ``rho``,
+    the shell overlap is ``delta = rho + R - R_d`` with ``n = -q_r / rho``;
+    the end walls' overlaps are ``R - (z + length/2)`` (``n = +axis``) and
+    ``R - (length/2 - z)`` (``n = -axis``). The wall velocity at a contact
+    point ``p`` is ``Omega axis x (p - center)``, and ``Omega axis`` enters
+    ``omega_rel``.
+    """
+
+    center: tuple = (0.0, 0.0, 0.0)
+    axis: tuple = (0.0, 0.0, 1.0)
+    radius: float = 0.025
+    length: float = 0.01
+    angular_velocity: float = 0.0
+    end_walls: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "center", finite_vector("center", self.center))
+        object.__setattr__(self, "axis", unit_vector("axis", self.axis))
+        object.__setattr__(self, "radius", positive("radius", self.radius))
+        object.__setattr__(self, "length", positive("length", self.length))
+        object.__setattr__(self, "angular_velocity", real("angular_velocity", self.angular_velocity))
+        if not isinstance(self.end_walls, bool):
+            raise TypeError(f"end_walls must be True or False, got {self.end_walls!r}")
+
+    @property
+    def n_surfaces(self) -> int:
+        return 3 if self.end_walls else 1
+
+
+WALL_TYPES = (PlaneWall, Drum)
+
+
+@ti.data_oriented
+class WallSet:
+    """Fields of the walls of one simulation, and a contact history per grain and surface.
+
+    ``planes`` / ``drums``: struct fields of the wall parameters (in the
+    simulation's precision, so f64 runs keep f64 geometry). ``xi_t`` and
+    ``theta_r``: (N, surfaces) histories, allocated only when the effect is on.
+    """
+
+    def __init__(self, group, walls, n_particles, real, effects):
+        vec = ti.types.vector(3, real)
+        self.walls = tuple(walls)
+        self.planes = [w for w in walls if isinstance(w, PlaneWall)]
+        self.drums = [w for w in walls if isinstance(w, Drum)]
+        self.n_planes = len(self.planes)
+        self.n_drums = len(self.drums)
+        # surface slots: planes first, then 3 (or 1) per drum
+        self.drum_slot = []
+        slot = self.n_planes
+        for d in self.drums:
+            self.drum_slot.append(slot)
+            slot += d.n_surfaces
+        self.n_surfaces = slot
+        self.drum_end_walls = tuple(d.end_walls for d in self.drums)
+        self.plane = group.struct({"point": vec, "normal": vec}, (self.n_planes,)) if self.planes else None
+        self.drum = group.struct({"center": vec, "axis": vec, "radius": real, "half_length": real,
+                                  "omega": real}, (self.n_drums,)) if self.drums else None
+        shape = (n_particles, self.n_surfaces)
+        has = self.n_surfaces > 0
+        self.xi_t = group.vector(real, shape) if has and effects.tangential else None
+        self.theta_r = group.vector(real, shape) if has and effects.rolling_history else None
+
+    def load(self):
+        """Write the wall parameters into the fields (after the group is finalised)."""
+        for k, w in enumerate(self.planes):
+            self.plane[k].point = w.point
+            self.plane[k].normal = w.normal
+        for k, d in enumerate(self.drums):
+            self.drum[k].center = d.center
+            self.drum[k].axis = d.axis
+            self.drum[k].radius = d.radius
+            self.drum[k].half_length = 0.5 * d.length
+            self.drum[k].omega = d.angular_velocity
+
+
+@ti.func
+def plane_overlap(point, normal, r, radius):
+    """Overlap [m] of a grain (centre ``r``, ``radius``) with a plane; normal is ``normal``."""
+    return radius - (r - point).dot(normal)
+
+
+@ti.func
+def shell_overlap(center, axis, drum_radius, r, radius):
+    """Overlap [m] and unit normal (wall to grain, pointing to the axis) with a drum shell."""
+    q = r - center
+    radial = q - q.dot(axis) * axis
+    rho = radial.norm()
+    n = axis * 0
+    if rho > 0:
+        n = -radial / rho
+    return rho + radius - drum_radius, n
+
+
+@ti.func
+def rigid_velocity(omega, axis, center, p):
+    """Velocity [m/s] at point ``p`` of a body rotating at ``omega`` about ``axis`` through ``center``."""
+    return (omega * axis).cross(p - center)
