@@ -1,0 +1,1 @@
+"""Measurements on simulations: collisions, energies, flow numbers."""

@@ -1,0 +1,82 @@
+"""Two-grain collisions measured from a simulation, for comparison with closed forms.
+
+The overlap is sampled every step; the contact start and end are the
+zero crossings of the overlap, linearly interpolated between steps, so the
+measured duration is not quantised to whole steps.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .. import timestep
+from ..material import Effects, Material
+from ..simulation import Simulation
+
+
+@dataclasses.dataclass(frozen=True)
+class CollisionResult:
+    """Outcome of a head-on collision.
+
+    Attributes:
+        restitution: -(normal relative velocity after) / (before) [-].
+        contact_time: time between the overlap's zero crossings [s].
+        max_overlap: largest overlap seen [m].
+        velocity_after: (2, 3) grain velocities after the contact [m/s].
+        steps: steps simulated.
+    """
+
+    restitution: float
+    contact_time: float
+    max_overlap: float
+    velocity_after: np.ndarray
+    steps: int
+
+
+def _crossing(t0, d0, t1, d1):
+    return t0 + (t1 - t0) * (0.0 - d0) / (d1 - d0)
+
+
+def head_on(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
+            dt: float | None = None, precision: str = "f64", origin=(0.0, 0.0, 0.0)) -> CollisionResult:
+    """Collide two equal grains head-on at relative speed ``speed`` [m/s] along x.
+
+    Gravity is switched off; ``dt`` defaults to ``t_c / 50``. The grains start
+    a few steps apart, centred on ``origin``.
+    """
+    material = Material() if material is None else material
+    effects = dataclasses.replace(Effects() if effects is None else effects, gravity=None)
+    if dt is None:
+        dt = timestep.dt_fraction(material, 50.0)
+    t_c = timestep.contact_time(material)
+    r = material.radius
+    gap = 2.5 * speed * dt
+    sim = Simulation(material, effects, dt=dt, precision=precision)
+    o = np.asarray(origin, dtype=float)
+    sim.add_particles(o + [[-r - gap / 2, 0, 0], [r + gap / 2, 0, 0]],
+                      velocity=[[speed / 2, 0, 0], [-speed / 2, 0, 0]])
+    times, overlaps = [], []
+    max_steps = int(math.ceil(4.0 * t_c / dt)) + 10
+    snap = None
+    for _ in range(max_steps):
+        snap = sim.snapshot() if sim.steps else {"position": sim.snapshot()["position"]}
+        d = 2 * r - np.linalg.norm(snap["position"][0] - snap["position"][1])
+        times.append(sim.time)
+        overlaps.append(d)
+        if len(overlaps) > 2 and overlaps[-2] > 0 >= d:
+            break
+        sim.step(1)
+    else:
+        raise RuntimeError("the grains did not separate within 4 contact times")
+    d = np.array(overlaps)
+    t = np.array(times)
+    k0 = int(np.argmax(d > 0))
+    k1 = len(d) - 1
+    start = _crossing(t[k0 - 1], d[k0 - 1], t[k0], d[k0])
+    end = _crossing(t[k1 - 1], d[k1 - 1], t[k1], d[k1])
+    vel = sim.snapshot()["velocity"]
+    rel_after = vel[0, 0] - vel[1, 0]
+    return CollisionResult(restitution=-rel_after / speed, contact_time=end - start,
+                           max_overlap=float(d.max()), velocity_after=vel, steps=sim.steps)
