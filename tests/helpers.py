@@ -1,0 +1,44 @@
+"""Small scene builders shared by the tests (numpy-seeded, no Taichi randomness)."""
+import numpy as np
+
+
+def lattice_cluster(n_side, radius, spacing_factor=2.6, speed=0.3, seed=0, box=None):
+    """Grains on a jittered cubic lattice with random velocities and spins.
+
+    Returns (position, velocity, angular_velocity) arrays; centred in ``box``
+    (lo, hi) when given, else on the origin.
+    """
+    rng = np.random.default_rng(seed)
+    a = spacing_factor * radius
+    idx = np.stack(np.meshgrid(*[np.arange(n_side)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    pos = (idx - (n_side - 1) / 2) * a + rng.uniform(-0.1, 0.1, idx.shape) * radius
+    if box is not None:
+        pos += 0.5 * (box[0] + box[1])
+    vel = rng.normal(0, speed, pos.shape)
+    vel -= vel.mean(axis=0)
+    spin = rng.normal(0, speed / radius, pos.shape)
+    return pos, vel, spin
+
+
+def touching_pairs(position, radius, box_length=None):
+    """Number of overlapping pairs (minimum image along every axis when box_length is given)."""
+    d = position[:, None, :] - position[None, :, :]
+    if box_length is not None:
+        d -= box_length * np.round(d / box_length)
+    dist = np.linalg.norm(d, axis=-1)
+    reach = radius[:, None] + radius[None, :]
+    iu = np.triu_indices(len(position), 1)
+    return int(np.sum(dist[iu] < reach[iu]))
+
+
+def kinetic_energy(snap, material):
+    m = material.mass(snap["radius"])
+    inertia = material.inertia(snap["radius"])
+    return 0.5 * np.sum(m * np.sum(snap["velocity"] ** 2, axis=1)) + \
+        0.5 * np.sum(inertia * np.sum(snap["angular_velocity"] ** 2, axis=1))
+
+
+def angular_momentum(snap, material):
+    m = material.mass(snap["radius"])[:, None]
+    inertia = material.inertia(snap["radius"])[:, None]
+    return np.sum(np.cross(snap["position"], m * snap["velocity"]) + inertia * snap["angular_velocity"], axis=0)

@@ -1,0 +1,66 @@
+"""The contact pool: history survives rebuilds and growth, periodic images, no overflow."""
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from helpers import lattice_cluster
+
+
+def dense_cluster_run(skin=None, contacts_per_grain=16, steps=300, periodic=None, shift=0.0):
+    mat = td.Material()
+    pos, vel, spin = lattice_cluster(4, mat.radius, spacing_factor=2.02, speed=0.2, seed=5)
+    sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50), skin=skin,
+                        contacts_per_grain=contacts_per_grain, periodic=periodic)
+    sim.add_particles(pos + shift, velocity=vel, angular_velocity=spin)
+    sim.step(steps)
+    return sim
+
+
+def test_history_is_carried_across_rebuilds():
+    """skin = 0 rebuilds the lists every step; the default skin a few times. Each surviving
+    contact keeps its tangential and rolling history, so the two runs agree to round-off;
+    a run that dropped the history at each rebuild would not."""
+    every_step = dense_cluster_run(skin=0.0)
+    verlet = dense_cluster_run()
+    assert every_step.rebuilds >= 300 > 10 * verlet.rebuilds
+    a, b = every_step.snapshot(), verlet.snapshot()
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-12 * np.abs(b[key]).max())
+
+
+def test_pool_grows_instead_of_dropping_contacts():
+    small = dense_cluster_run(contacts_per_grain=1)
+    large = dense_cluster_run(contacts_per_grain=32)
+    assert small.pool.capacity > 1
+    a, b = small.snapshot(), large.snapshot()
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_oblique_frictional_collision_across_a_periodic_boundary_matches_the_interior_one():
+    mat = td.Material()
+    r = mat.radius
+    length = 0.012
+
+    def run(offset_x):
+        sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50),
+                            periodic={"x": (0.0, length), "y": (0.0, length), "z": (0.0, length)})
+        centre = np.array([offset_x, 0.006, 0.006])
+        pos = centre + [[-0.96e-3, -3e-4, 0], [0.96e-3, 3e-4, 0]]   # 11 um apart, oblique
+        sim.add_particles(pos % length, velocity=[[0.1, 0.02, 0], [-0.1, -0.02, 0]],
+                          angular_velocity=[[0, 0, 100.0], [0, 0, -50.0]])
+        sim.step(150)
+        return sim.snapshot()
+
+    inside = run(0.006)
+    across = run(0.0)          # the contact point sits on the x boundary
+    np.testing.assert_allclose(across["velocity"], inside["velocity"], rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(across["angular_velocity"], inside["angular_velocity"], rtol=1e-9, atol=1e-9)
+    assert np.abs(inside["velocity"][0, 1] - 0.02) > 1e-3     # friction did act
+
+
+def test_periodic_axis_too_short_for_the_grid_is_refused():
+    sim = td.Simulation(td.Material(), td.Effects(gravity=None), periodic={"x": (0.0, 0.004)})
+    sim.add_particles([[0.001, 0, 0]])
+    with pytest.raises(ValueError, match="periodic length along x"):
+        sim.step(1)
