@@ -11,6 +11,11 @@ import os
 
 import taichi as ti
 
+# Scenes of at most this many grains run their loops on one thread: waking the
+# CPU thread pool costs 20-100 us a loop on a 2-core machine, more than the work
+# of a few hundred grains (10 grains: 187 -> 34 us a step).
+SERIAL_BELOW = 512
+
 ARCHS = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
 
 

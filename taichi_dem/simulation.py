@@ -10,10 +10,11 @@ import numpy as np
 import taichi as ti
 
 from . import backend, timestep
+from .backend import SERIAL_BELOW
 from ._validate import choice, count, points, real
 from .contacts.grid import HashGrid
 from .contacts.pool import ContactPool
-from .contacts.response import pair_loads, wall_loads
+from .contacts.response import incoming_loads, own_pair_loads, wall_loads
 from .fields import FieldGroup
 from .material import Effects, Material
 from .periodic import Periodic, parse_periodic
@@ -21,6 +22,7 @@ from .state import ParticleState
 from .walls import WALL_TYPES, Drum, WallSet
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
+_GRAINS_PER_TASK = 128   # grains per chunk handed to a CPU thread (measured: 32-512 within noise)
 _REBUILD = 1
 _NONFINITE = 2
 
@@ -43,8 +45,8 @@ class Simulation:
         skin: Verlet skin [m] (default 0.2 x the smallest radius): the lists
             hold pairs within ``R_i + R_j + skin`` and are rebuilt when a grain
             has moved ``skin / 2``. ``0`` rebuilds every step.
-        contacts_per_grain: initial capacity of each grain's partner list
-            (it grows on demand).
+        contacts_per_grain: initial capacity of each grain's half list of
+            partners (j > i; it grows on demand).
 
     Walls and grains may be added in any order before the first ``step``;
     the fields are allocated and the kernels compiled then.
@@ -52,7 +54,7 @@ class Simulation:
 
     def __init__(self, material: Material | None = None, effects: Effects | None = None,
                  dt: float | None = None, precision: str = "f64", periodic=None,
-                 skin: float | None = None, contacts_per_grain: int = 16):
+                 skin: float | None = None, contacts_per_grain: int = 8):
         material = Material() if material is None else material
         effects = Effects() if effects is None else effects
         if not isinstance(material, Material):
@@ -210,23 +212,31 @@ class Simulation:
     # ---------------------------------------------------------------- step
     @ti.kernel
     def _advance(self, pool: ti.template()) -> ti.i32:
-        # 1. loads: each grain gathers its contact and wall forces (no atomics)
+        # 1. pair loads, each pair once (i < j), stored in its slot; wall loads
+        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self.state.n <= SERIAL_BELOW))
         for i in range(self.state.n):
             c = self.coef[None]
-            force, torque = pair_loads(i, self.state, pool, self.periodic, c, self.effects)
+            force, torque = own_pair_loads(i, self.state, pool, self.periodic, c, self.effects)
             if ti.static(self._wall_set.n_surfaces > 0):
                 f_w, t_w = wall_loads(i, self.state, self._wall_set, c, self.effects)
                 force += f_w
                 torque += t_w
             self.state.force[i] = force
             self.state.torque[i] = torque
-        # 2. symplectic Euler: new velocities from the loads, then positions from the new velocities
+        # 2. gather the partners' side of each pair, then symplectic Euler:
+        #    new velocities from the loads, then positions from the new velocities
+        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self.state.n <= SERIAL_BELOW))
         for i in range(self.state.n):
             c = self.coef[None]
-            v = self.state.velocity[i] + c.dt * self.state.force[i] * self.state.inv_mass[i]
+            f_in, t_in = incoming_loads(i, self.state, pool, self.effects)
+            force = self.state.force[i] + f_in
+            torque = self.state.torque[i] + t_in
+            self.state.force[i] = force
+            self.state.torque[i] = torque
+            v = self.state.velocity[i] + c.dt * force * self.state.inv_mass[i]
             if ti.static(self.effects.has_gravity):
                 v += c.dt * c.gravity
-            w = self.state.angular_velocity[i] + c.dt * self.state.torque[i] * self.state.inv_inertia[i]
+            w = self.state.angular_velocity[i] + c.dt * torque * self.state.inv_inertia[i]
             r = self.periodic.wrap(self.state.position[i] + c.dt * v)
             self.state.velocity[i] = v
             self.state.angular_velocity[i] = w
@@ -270,6 +280,23 @@ class Simulation:
             f"check dt against the stability bound and the initial overlaps")
 
     # ---------------------------------------------------------------- output
+    @ti.kernel
+    def _count_touching(self, pool: ti.template()) -> ti.i32:
+        total = 0
+        for i in range(self.state.n):
+            for k in range(pool.count[i]):
+                j = pool.partner[i, k]
+                d = self.periodic.min_image(self.state.position[i] - self.state.position[j])
+                reach = self.state.radius[i] + self.state.radius[j]
+                if d.norm_sqr() < reach * reach:
+                    total += 1
+        return total
+
+    def touching_pairs(self) -> int:
+        """Number of grain pairs in contact now (each pair once)."""
+        self.build()
+        return int(self._count_touching(self.pool))
+
     def snapshot(self) -> dict:
         """Float64 numpy copies of the state: "position", "velocity",
         "angular_velocity", "angle" (N, 3), "radius" (N,), and, once stepped,

@@ -30,8 +30,9 @@ def test_disabled_effects_allocate_no_history():
     sim = run(td.Material(), td.Effects(tangential=False, rolling="viscous"), steps=1)
     assert sim.pool.xi_t is None and sim.pool.theta_r is None and not sim.pool.has_history
     full = run(td.Material(), td.Effects(), steps=1)
+    assert sim.pool.pair_lever is None and sim._wall_set.xi_t is None
     assert full.pool.xi_t is not None and full.pool.theta_r is not None
-    assert full.pool.bytes_per_grain() > 5 * sim.pool.bytes_per_grain()
+    assert full.pool.bytes_per_grain() > sim.pool.bytes_per_grain()
 
 
 def test_rolling_models_differ():

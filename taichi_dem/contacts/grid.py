@@ -10,8 +10,8 @@ scanned, so hash collisions never duplicate a pair.
 
 One rebuild is one kernel launch: save the old lists, count grains per
 bucket, prefix-sum the counts (per block in parallel, then the block sums),
-scatter grain indices, then build each grain's sorted partner list and carry
-the history over. The lists are rebuilt when any grain has moved more than
+scatter grain indices, build each grain's sorted half list (partners
+``j > i``) carrying the history over, then the sorted incoming lists. The lists are rebuilt when any grain has moved more than
 ``skin / 2`` since the last build.
 """
 
@@ -19,6 +19,7 @@ import math
 
 import taichi as ti
 
+from ..backend import SERIAL_BELOW
 from ..fields import FieldGroup
 
 SCAN_BLOCK = 1024  # buckets per block of the two-level prefix sum
@@ -103,13 +104,17 @@ class HashGrid:
         self.max_needed[None] = 0
         # 1. keep the previous lists and their history
         if ti.static(save_old):
+            ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
             for i in range(self.n):
                 pool.save_lists(i)
         # 2. count grains per bucket
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for b in range(self.n_buckets):
             self.bucket_count[b] = 0
             self.cursor[b] = 0
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for i in range(self.n):
+            pool.in_count[i] = 0
             r = state.position[i]
             state.position_at_build[i] = r
             c = self.cell_of(r)
@@ -118,6 +123,7 @@ class HashGrid:
             self.bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
         # 3. exclusive prefix sum of the counts: within blocks, then over block sums
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for blk in range(self.n_blocks):
             s = 0
             for t in range(SCAN_BLOCK):
@@ -125,20 +131,24 @@ class HashGrid:
                 self.bucket_start[b] = s
                 s += self.bucket_count[b]
             self.block_sum[blk] = s
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for _ in range(1):
             s = 0
             for blk in range(self.n_blocks):
                 total = self.block_sum[blk]
                 self.block_sum[blk] = s
                 s += total
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for b in range(self.n_buckets):
             self.bucket_start[b] += self.block_sum[b // SCAN_BLOCK]
         # 4. scatter grain indices into their buckets
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for i in range(self.n):
             b = self.bucket[i]
             slot = ti.atomic_add(self.cursor[b], 1)
             self.sorted[self.bucket_start[b] + slot] = i
-        # 5. each grain's partners within reach, sorted, with their history carried over
+        # 5. each grain's partners j > i within reach, sorted, with their history carried over
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
         for i in range(self.n):
             r_i = state.position[i]
             reach_i = state.radius[i] + self.skin[None]
@@ -150,7 +160,7 @@ class HashGrid:
                 for idx in range(self.bucket_start[b], self.bucket_start[b] + self.bucket_count[b]):
                     j = self.sorted[idx]
                     c_j = self.cell[j]
-                    if j != i and c_j[0] == nc[0] and c_j[1] == nc[1] and c_j[2] == nc[2]:
+                    if j > i and c_j[0] == nc[0] and c_j[1] == nc[1] and c_j[2] == nc[2]:
                         d = self.periodic.min_image(r_i - state.position[j])
                         reach = reach_i + state.radius[j]
                         if d.norm_sqr() < reach * reach:
@@ -160,6 +170,21 @@ class HashGrid:
             ti.atomic_max(self.max_needed[None], found)
             kept = ti.min(found, pool.capacity)
             pool.count[i] = kept
-            pool.sort_partners(i, kept)
+            pool.sort_row(pool.partner, i, kept)
             pool.carry_history(i, old)
+        # 6. incoming lists: the slots naming each grain as partner, sorted
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        for i in range(self.n):
+            for k in range(pool.count[i]):
+                j = pool.partner[i, k]
+                s = ti.atomic_add(pool.in_count[j], 1)
+                if s < pool.capacity:
+                    pool.incoming[j, s] = i * pool.capacity + k
+        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        for j in range(self.n):
+            needed = pool.in_count[j]
+            ti.atomic_max(self.max_needed[None], needed)
+            kept = ti.min(needed, pool.capacity)
+            pool.in_count[j] = kept
+            pool.sort_row(pool.incoming, j, kept)
         return self.max_needed[None]

@@ -1,23 +1,29 @@
-"""The contact pool: each grain's candidate partners, with their contact history.
+"""The contact pool: candidate pairs, each stored once, with its history and loads.
 
-Slot ``(i, k)`` for ``k < count[i]`` holds a partner ``j`` within the
-Verlet reach ``R_i + R_j + skin`` at the last rebuild, sorted by ``j``. Only
-such pairs occupy slots, so memory grows with the number of contacts (N x
-capacity), not N^2. A pair is stored in both grains' lists, each side with
-its own copy of the history (the partner's copy is the exact negative), so
-forces are gathered per grain without float atomics.
+Half lists: slot ``(i, k)`` for ``k < count[i]`` holds a partner ``j > i``
+within the Verlet reach ``R_i + R_j + skin`` at the last rebuild, sorted by
+``j``. Only such pairs occupy slots, so memory grows with the number of
+contacts (N x capacity), not N^2. Each grain also has an *incoming* list:
+``incoming[j, s]`` is the flat slot ``i * capacity + k`` of every pair whose
+partner is ``j``, sorted, so that loads are gathered per grain without float
+atomics and in a fixed order (runs are reproducible with any thread count).
 
-History: ``xi_t`` [m] (tangential on) and ``theta_r`` [rad] (rolling "sds");
-zero while the pair is not touching, dropped when the pair leaves the list.
-The ``old_*`` fields keep the lists of the previous build, so that a rebuild
-carries each surviving pair's history into its new slot.
+Per slot and step: ``touching`` (1 while the grains overlap), the pair's force
+on i ``pair_force`` [N], and the parts of its torques: ``pair_lever`` (the
+tangential force's moment per unit lever, ``-(n x F_t)`` [N]; torque on i is
+``R_i * lever``, on j ``R_j * lever``) and ``pair_roll`` (``tau_r`` [N m], on
+i; ``-tau_r`` on j).
 
-Capacity: when a grain has more candidates than ``capacity``, the rebuild
-reports it, and the simulation allocates a larger pool (``grown``), carries
-the old lists over and rebuilds; nothing is dropped silently. Start larger
-with ``Simulation(..., contacts_per_grain=K)``.
+History: ``xi_t`` [m] (tangential on) and ``theta_r`` [rad] (rolling "sds"),
+kept while the grains touch, zeroed when they part, dropped when the pair
+leaves the lists. The ``old_*`` fields keep the previous build's lists, so a
+rebuild carries each surviving pair's history into its new slot.
+
+Capacity: when a grain has more candidates (or incoming pairs) than
+``capacity``, the rebuild reports it, and the simulation allocates a larger
+pool (``grown``), carries the old lists over and rebuilds; nothing is dropped
+silently. Start larger with ``Simulation(..., contacts_per_grain=K)``.
 """
-
 import math
 
 import taichi as ti
@@ -27,7 +33,7 @@ from ..fields import FieldGroup
 
 @ti.data_oriented
 class ContactPool:
-    """Per-grain candidate lists of fixed ``capacity``, with history fields."""
+    """Half lists of fixed ``capacity`` per grain, with history and load fields."""
 
     def __init__(self, n: int, capacity: int, real, effects):
         self.n = n
@@ -35,14 +41,21 @@ class ContactPool:
         self.real = real
         self.tangential = effects.tangential
         self.rolling_history = effects.rolling_history
+        self.rolling_torque = effects.rolling is not None
         self.has_history = self.tangential or self.rolling_history
         self._group = FieldGroup()
         g = self._group
         shape = (n, capacity)
-        self.count = g.scalar(ti.i32, (n,))        # live slots of grain i
-        self.partner = g.scalar(ti.i32, shape)     # partner index j, ascending
-        self.xi_t = g.vector(real, shape) if self.tangential else None
-        self.theta_r = g.vector(real, shape) if self.rolling_history else None
+        self.count = g.scalar(ti.i32, (n,))        # pairs (i, j > i) of grain i
+        self.in_count = g.scalar(ti.i32, (n,))     # pairs (i < j, j) of grain j
+        self.incoming = g.scalar(ti.i32, shape)    # flat slot i * capacity + k, ascending
+        self.partner = g.scalar(ti.i32, shape)              # partner index j, ascending
+        self.touching = g.scalar(ti.i32, shape)             # 1 while the pair overlaps
+        self.pair_force = g.vector(real, shape)             # force on i [N]
+        self.pair_lever = g.vector(real, shape) if self.tangential else None      # -(n x F_t) [N]
+        self.pair_roll = g.vector(real, shape) if self.rolling_torque else None   # tau_r on i [N m]
+        self.xi_t = g.vector(real, shape) if self.tangential else None            # [m]
+        self.theta_r = g.vector(real, shape) if self.rolling_history else None    # [rad]
         if self.has_history:
             self.old_count = g.scalar(ti.i32, (n,))
             self.old_partner = g.scalar(ti.i32, shape)
@@ -51,14 +64,15 @@ class ContactPool:
         g.finalize()
 
     def bytes_per_grain(self) -> int:
-        """Memory [bytes] of this pool per grain (both buffers)."""
+        """Memory [bytes] of this pool per grain."""
         width = 4 if self.real == ti.f32 else 8
-        per_slot = 4 + 3 * width * (int(self.tangential) + int(self.rolling_history))
-        buffers = 2 if self.has_history else 1
-        return buffers * (4 + self.capacity * per_slot)
+        vectors = 1 + int(self.tangential) + int(self.rolling_torque)           # loads
+        vectors += 2 * (int(self.tangential) + int(self.rolling_history))       # history, both buffers
+        ints = 3 + int(self.has_history)                                        # partner, incoming, touching, old
+        return 12 + self.capacity * (4 * ints + 3 * width * vectors)
 
     def grown(self, needed: int, effects):
-        """A new, larger pool for ``needed`` partners per grain (x1.25 headroom, multiple of 4)."""
+        """A new, larger pool for ``needed`` pairs per grain (x1.25 headroom, multiple of 4)."""
         capacity = max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
         return ContactPool(self.n, capacity, self.real, effects)
 
@@ -67,7 +81,7 @@ class ContactPool:
 
     @ti.func
     def save_lists(self, i):
-        """Copy grain i's lists and history into the ``old_*`` buffers."""
+        """Copy grain i's list and history into the ``old_*`` buffers."""
         if ti.static(self.has_history):
             c = self.count[i]
             self.old_count[i] = c
@@ -79,21 +93,23 @@ class ContactPool:
                     self.old_theta_r[i, k] = self.theta_r[i, k]
 
     @ti.func
-    def sort_partners(self, i, n_slots):
-        """Insertion sort of grain i's first ``n_slots`` partners, ascending."""
+    def sort_row(self, table: ti.template(), i, n_slots):
+        """Insertion sort of ``table[i, :n_slots]``, ascending."""
         for k in range(1, n_slots):
-            j = self.partner[i, k]
+            v = table[i, k]
             m = k - 1
-            while m >= 0 and self.partner[i, m] > j:
-                self.partner[i, m + 1] = self.partner[i, m]
+            while m >= 0 and table[i, m] > v:
+                table[i, m + 1] = table[i, m]
                 m -= 1
-            self.partner[i, m + 1] = j
+            table[i, m + 1] = v
 
     @ti.func
     def carry_history(self, i, old: ti.template()):
         """Give each of grain i's slots the history its pair had in ``old``'s saved lists.
 
-        Both lists are sorted by partner, so this is a merge. New pairs start at zero.
+        Both lists are sorted by partner, so this is a merge. New pairs start at
+        zero; carried pairs are flagged touching, so that the next step drops
+        their history if they no longer overlap.
         """
         if ti.static(self.has_history):
             p = 0
@@ -103,6 +119,7 @@ class ContactPool:
                 while p < old_n and old.old_partner[i, p] < j:
                     p += 1
                 found = p < old_n and old.old_partner[i, p] == j
+                self.touching[i, k] = 1 if found else 0
                 if ti.static(self.tangential):
                     xi = ti.Vector.zero(self.real, 3)
                     if found:

@@ -1,9 +1,13 @@
-"""The contact response: the laws of one contact combined, and the per-grain gathers.
+"""The contact response: the laws of one contact combined, and the per-grain loops.
 
 ``contact_response`` applies the normal, tangential and rolling laws that the
-scene's effects switch on (the others are compiled out). ``pair_loads``
-gathers grain i's loads from its partner list; ``wall_loads`` from the walls.
-Both return the force [N] and torque [N m] on grain i.
+scene's effects switch on (the others are compiled out). Each step then runs:
+
+* ``own_pair_loads(i)``: evaluate grain i's pairs (i, j > i) once each, store
+  each pair's loads in its slot, and return their sum on i;
+* ``wall_loads(i)``: the loads of every wall surface on grain i;
+* ``incoming_loads(j)``: the loads on grain j of the pairs (i < j, j), read
+  back from their slots with the opposite sign (Newton's third law exactly).
 """
 import taichi as ti
 
@@ -14,8 +18,8 @@ from ..walls import plane_overlap, rigid_velocity, shell_overlap
 
 
 @ti.func
-def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, radius_i, r_star,
-                     xi_t, theta_r, c, fx: ti.template()):
+def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, theta_r, c,
+                     fx: ti.template()):
     """Loads on grain i from one contact, and the contact's updated history.
 
     Args:
@@ -24,29 +28,30 @@ def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, radius_i, r_star
             at the contact point) [m/s].
         spin_i, spin_j: ``R_i omega_i x n`` and ``R_j omega_j x n`` (zero for a wall) [m/s].
         omega_rel: ``omega_i - omega_j`` [rad/s].
-        radius_i, r_star: R_i and the effective radius R* [m].
+        r_star: the effective radius R* [m].
         xi_t, theta_r: the contact's history (ignored where the effect is off).
         c: the coefficient struct; fx: the compile-time Effects.
     Returns:
-        force on i [N], torque on i [N m], xi_t, theta_r.
+        force on i [N]; lever ``-(n x F_t)`` [N] (torque on i: ``R_i * lever``,
+        on the partner: ``R_j * lever``); rolling torque on i [N m]; xi_t; theta_r.
     """
     v_n = v_ij.dot(n)
     f_n = normal_force(delta, v_n, c.k_n, c.gamma_n, fx.limit_damping)
     f_n_abs = ti.abs(f_n)
     force = f_n * n
-    torque = n * 0
+    lever = n * 0
+    roll = n * 0
     if ti.static(fx.tangential):
         v_t = sliding_velocity(v_ij, v_n, n, spin_i, spin_j)
         f_t, xi_t = tangential_force(xi_t, v_t, n, f_n_abs, c.k_t, c.gamma_t, c.mu, c.dt)
         force += f_t
-        torque += -radius_i * n.cross(f_t)
+        lever = -n.cross(f_t)
     if ti.static(fx.rolling_history):
-        tau_r, theta_r = rolling_torque_sds(theta_r, omega_rel, f_n_abs, r_star,
-                                            c.k_r, c.gamma_r, c.mu_r, c.dt)
-        torque += tau_r
+        roll, theta_r = rolling_torque_sds(theta_r, omega_rel, f_n_abs, r_star,
+                                           c.k_r, c.gamma_r, c.mu_r, c.dt)
     elif ti.static(fx.rolling_viscous):
-        torque += rolling_torque_viscous(omega_rel, c.eta_r)
-    return force, torque, xi_t, theta_r
+        roll = rolling_torque_viscous(omega_rel, c.eta_r)
+    return force, lever, roll, xi_t, theta_r
 
 
 @ti.func
@@ -65,9 +70,9 @@ def _store(field: ti.template(), on: ti.template(), i, k, value):
 
 
 @ti.func
-def pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.template(),
-               c, fx: ti.template()):
-    """Force and torque on grain i from all its partners (each pair seen from both sides)."""
+def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.template(),
+                   c, fx: ti.template()):
+    """Evaluate grain i's pairs (i, j > i), store their loads, return the force and torque on i."""
     zero = ti.Vector.zero(state.real, 3)
     r_i = state.position[i]
     v_i = state.velocity[i]
@@ -82,26 +87,50 @@ def pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.templa
         reach = radius_i + radius_j
         dist2 = d.norm_sqr()
         if dist2 < reach * reach:
-            # touching: normal from j to i (coincident centres: +z seen from the lower index)
+            # touching: normal from j to i (coincident centres: +z, since i < j)
             dist = ti.sqrt(dist2)
             n = ti.Vector([0, 0, 1], dt=state.real)
             if dist > 0:
-                n = d / dist
-            elif i > j:
-                n = -n
+                n = d * (1 / dist)
             w_j = state.angular_velocity[j]
-            f, t, xi, th = contact_response(
+            f, lever, roll, xi, th = contact_response(
                 reach - dist, n, v_i - state.velocity[j], radius_i * w_i.cross(n),
-                radius_j * w_j.cross(n), w_i - w_j, radius_i, radius_i * radius_j / reach,
-                _history(pool.xi_t, fx.tangential, i, k, zero), _history(pool.theta_r, fx.rolling_history, i, k, zero), c, fx)
+                radius_j * w_j.cross(n), w_i - w_j, radius_i * radius_j / reach,
+                _history(pool.xi_t, fx.tangential, i, k, zero),
+                _history(pool.theta_r, fx.rolling_history, i, k, zero), c, fx)
             _store(pool.xi_t, fx.tangential, i, k, xi)
             _store(pool.theta_r, fx.rolling_history, i, k, th)
+            pool.touching[i, k] = 1
+            pool.pair_force[i, k] = f
+            _store(pool.pair_lever, fx.tangential, i, k, lever)
+            _store(pool.pair_roll, pool.rolling_torque, i, k, roll)
             force += f
-            torque += t
-        else:
-            # apart: the contact, if there was one, has ended; drop its history
+            torque += radius_i * lever + roll
+        elif pool.touching[i, k]:
+            # the grains have parted: the contact has ended, drop its history
+            pool.touching[i, k] = 0
             _store(pool.xi_t, fx.tangential, i, k, zero)
             _store(pool.theta_r, fx.rolling_history, i, k, zero)
+    return force, torque
+
+
+@ti.func
+def incoming_loads(j, state: ti.template(), pool: ti.template(), fx: ti.template()):
+    """Force and torque on grain j from the pairs (i < j, j), read from their slots."""
+    zero = ti.Vector.zero(state.real, 3)
+    force = zero
+    torque = zero
+    radius_j = state.radius[j]
+    for s in range(pool.in_count[j]):
+        slot = pool.incoming[j, s]
+        i = slot // pool.capacity
+        k = slot - i * pool.capacity
+        if pool.touching[i, k]:
+            force -= pool.pair_force[i, k]
+            if ti.static(fx.tangential):
+                torque += radius_j * pool.pair_lever[i, k]
+            if ti.static(pool.rolling_torque):
+                torque -= pool.pair_roll[i, k]
     return force, torque
 
 
@@ -115,14 +144,15 @@ def _wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), w
     if delta > 0:
         w_i = state.angular_velocity[i]
         radius_i = state.radius[i]
-        f, t, xi, th = contact_response(
+        f, lever, roll, xi, th = contact_response(
             delta, n, state.velocity[i] - v_wall, radius_i * w_i.cross(n), zero,
-            w_i - omega_wall, radius_i, radius_i,
-            _history(walls.xi_t, fx.tangential, i, slot, zero), _history(walls.theta_r, fx.rolling_history, i, slot, zero), c, fx)
+            w_i - omega_wall, radius_i,
+            _history(walls.xi_t, fx.tangential, i, slot, zero),
+            _history(walls.theta_r, fx.rolling_history, i, slot, zero), c, fx)
         _store(walls.xi_t, fx.tangential, i, slot, xi)
         _store(walls.theta_r, fx.rolling_history, i, slot, th)
         force = f
-        torque = t
+        torque = radius_i * lever + roll
     else:
         _store(walls.xi_t, fx.tangential, i, slot, zero)
         _store(walls.theta_r, fx.rolling_history, i, slot, zero)

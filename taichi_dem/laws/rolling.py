@@ -16,10 +16,10 @@ def rolling_torque_sds(theta_r, omega_rel, f_n_abs, r_star, k_r, gamma_r, mu_r, 
     """
     theta = theta_r + omega_rel * dt
     tau = -k_r * theta - gamma_r * omega_rel
-    trial = tau.norm()
+    trial_sq = tau.norm_sqr()
     cap = mu_r * f_n_abs * r_star
-    if trial > cap:
-        tau = tau * (cap / trial)
+    if trial_sq > cap * cap:
+        tau = tau * (cap / ti.sqrt(trial_sq))
         if k_r > 0:
             theta = -(tau + gamma_r * omega_rel) / k_r
     return tau, theta

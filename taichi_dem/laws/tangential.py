@@ -14,11 +14,10 @@ def rotate_into_plane(history, n):
     A history parallel to ``n`` (no in-plane part) becomes zero.
     """
     in_plane = history - history.dot(n) * n
-    old_length = history.norm()
-    new_length = in_plane.norm()
+    new_sq = in_plane.norm_sqr()
     result = in_plane * 0
-    if new_length > 0:
-        result = in_plane * (old_length / new_length)
+    if new_sq > 0:
+        result = in_plane * ti.sqrt(history.norm_sqr() / new_sq)
     return result
 
 
@@ -44,10 +43,10 @@ def tangential_force(xi_t, v_t, n, f_n_abs, k_t, gamma_t, mu, dt):
     """
     xi = rotate_into_plane(xi_t, n) + v_t * dt
     f_t = -k_t * xi - gamma_t * v_t
-    trial = f_t.norm()
+    trial_sq = f_t.norm_sqr()
     cap = mu * f_n_abs
-    if trial > cap:
-        f_t = f_t * (cap / trial)
+    if trial_sq > cap * cap:
+        f_t = f_t * (cap / ti.sqrt(trial_sq))
         if k_t > 0:
             xi = -(f_t + gamma_t * v_t) / k_t
     return f_t, xi

@@ -1,0 +1,123 @@
+"""Particle-steps per second for a dense settled bed, per effect set.
+
+The bed: grains of Table 1 in a box periodic in x and y, on a floor plane,
+about 20 diameters deep, settled under gravity (with temporarily strong
+damping) and cached in benchmarks/.cache/. Each effect set then runs from
+the same settled state with Table 1's coefficients: the figure is the median
+over repeats of (grains x steps) / wall seconds, compilation excluded.
+
+    python benchmarks/dense_bed.py                      # N = 2k, 10k, 50k
+    python benchmarks/dense_bed.py --n 10000 --repeats 7
+"""
+import argparse
+import dataclasses
+import math
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+import taichi_dem as td
+
+CACHE = os.path.join(os.path.dirname(os.path.abspath(__file__)), ".cache")
+
+EFFECT_SETS = {
+    "normal only": td.Effects(tangential=False, rolling=None),
+    "+ tangential": td.Effects(tangential=True, rolling=None),
+    "+ rolling viscous": td.Effects(tangential=True, rolling="viscous"),
+    "full (+ rolling sds)": td.Effects(tangential=True, rolling="sds"),
+}
+
+
+def bed_box(n, radius):
+    """Side [m] of the periodic square that makes a bed of n grains ~20 diameters deep."""
+    return 0.209 * math.sqrt(n) * 2 * radius
+
+
+def settled_bed(n, mat, seed=0, settle_time=0.05):
+    """Positions of a settled bed of n grains (cached)."""
+    os.makedirs(CACHE, exist_ok=True)
+    path = os.path.join(CACHE, f"bed_{n}_{seed}.npz")
+    if os.path.exists(path):
+        return np.load(path)["position"]
+    r = mat.radius
+    side = bed_box(n, r)
+    rng = np.random.default_rng(seed)
+    # square layers ~2.08 R apart in-plane, each over the hollows of the one below, 1.45 R
+    # up (the nest height is 1.36 R; jitter +-0.03 R keeps every start distance above 2 R)
+    m = int(side // (2.05 * r))
+    a = side / m
+    layers = int(math.ceil(n / m**2))
+    idx = np.stack(np.meshgrid(np.arange(m), np.arange(m), np.arange(layers), indexing="ij"), -1).reshape(-1, 3)[:n]
+    pos = np.empty((len(idx), 3))
+    pos[:, :2] = (idx[:, :2] + 0.5 + 0.5 * (idx[:, 2:3] % 2)) * a + rng.uniform(-0.03, 0.03, (len(idx), 2)) * r
+    pos[:, 2] = r * (1.02 + 1.45 * idx[:, 2])
+    vel = rng.normal(0.0, 0.05, pos.shape)
+    damped = dataclasses.replace(mat, gamma_n=0.2, gamma_t=0.2)
+    sim = td.Simulation(damped, td.Effects(), dt=td.dt_fraction(mat, 50),
+                        periodic={"x": (0.0, side), "y": (0.0, side)})
+    sim.add_wall(td.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1)))
+    sim.add_particles(pos, velocity=vel)
+    steps = int(settle_time / sim.dt)
+    t0 = time.perf_counter()
+    sim.step(steps)
+    print(f"  settled N={n} in {time.perf_counter() - t0:.0f} s ({steps} steps)", file=sys.stderr)
+    pos = sim.snapshot()["position"]
+    np.savez(path + ".tmp.npz", position=pos)
+    os.replace(path + ".tmp.npz", path)
+    return pos
+
+
+def make_sim(position, mat, effects, skin=None, precision="f64"):
+    side = bed_box(len(position), mat.radius)
+    sim = td.Simulation(mat, effects, dt=td.dt_fraction(mat, 50), precision=precision, skin=skin,
+                        periodic={"x": (0.0, side), "y": (0.0, side)})
+    sim.add_wall(td.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1)))
+    sim.add_particles(position)
+    return sim
+
+
+def particle_steps_per_second(sim, steps, repeats):
+    sim.step(20)                                  # compile and warm up
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sim.step(steps)
+        rates.append(sim.n_particles * steps / (time.perf_counter() - t0))
+    return statistics.median(rates), rates
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--n", type=int, nargs="+", default=[2000, 10000, 50000])
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--steps", type=int, default=None, help="steps per repeat (default: ~2e6 grain-steps)")
+    p.add_argument("--precision", default="f64", choices=("f32", "f64"))
+    p.add_argument("--skin", type=float, nargs="+", default=[None],
+                   help="Verlet skins [m] to compare (default: 0.2 R)")
+    p.add_argument("--effects", nargs="+", default=list(EFFECT_SETS), choices=list(EFFECT_SETS))
+    p.add_argument("--threads", type=int, default=None)
+    args = p.parse_args(argv)
+    td.init(threads=args.threads)
+    mat = td.Material()
+    print(f"| N | effects | skin [R] | precision | contacts/grain | rebuilds/1000 steps | "
+          f"particle-steps/s (median of {args.repeats}) |")
+    print("|---|---|---|---|---|---|---|")
+    for n in args.n:
+        pos = settled_bed(n, mat)
+        steps = args.steps or max(50, int(2e6 / n))
+        for skin in args.skin:
+            for name in args.effects:
+                sim = make_sim(pos, mat, EFFECT_SETS[name], skin=skin, precision=args.precision)
+                rate, _ = particle_steps_per_second(sim, steps, args.repeats)
+                rebuilds = 1000 * (sim.rebuilds - 1) / max(sim.steps, 1)
+                z = 2 * sim.touching_pairs() / n
+                skin_r = (sim.skin / mat.radius)
+                print(f"| {n} | {name} | {skin_r:.2f} | {args.precision} | {z:.2f} | {rebuilds:.1f} | "
+                      f"{rate:.3e} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
