@@ -61,11 +61,18 @@ class Periodic:
 
     @ti.func
     def min_image(self, d):
-        """Separation ``d`` [m] brought to its nearest periodic image."""
+        """Separation ``d`` [m] of two wrapped positions brought to its nearest image.
+
+        Both positions lie in the box, so ``|d| < length`` and one shift is enough.
+        """
         if ti.static(self.any):
             for a in ti.static(range(3)):
                 if ti.static(self.flags[a]):
-                    d[a] -= self.length[None][a] * ti.round(d[a] / self.length[None][a])
+                    length = self.length[None][a]
+                    if d[a] > 0.5 * length:
+                        d[a] -= length
+                    elif d[a] < -0.5 * length:
+                        d[a] += length
         return d
 
     @ti.func
