@@ -9,7 +9,7 @@ The public API::
     sim.step(100)
     snap = sim.snapshot()
 """
-from .backend import init
+from .backend import ensure_initialized, init
 from .material import ROLLING_MODELS, Effects, Material
 from .simulation import NonFiniteStateError, Simulation
 from .timestep import contact_time, critical_dt, dt_fraction, restitution
@@ -17,5 +17,6 @@ from .walls import Drum, PlaneWall
 
 __all__ = [
     "Drum", "Effects", "Material", "NonFiniteStateError", "PlaneWall", "ROLLING_MODELS",
-    "Simulation", "contact_time", "critical_dt", "dt_fraction", "init", "restitution",
+    "Simulation", "contact_time", "critical_dt", "dt_fraction", "ensure_initialized", "init",
+    "restitution",
 ]

@@ -126,6 +126,23 @@ class Simulation:
             raise ValueError("radius must be finite and > 0 [m] for every grain")
         return arr.copy()
 
+    def set_material(self, material: Material):
+        """Replace the contact coefficients (e.g. after a settling phase with strong damping).
+
+        Density and radius must stay the same (they fixed the masses); ``dt``
+        is checked against the new stability bound.
+        """
+        if not isinstance(material, Material):
+            raise TypeError(f"material must be a taichi_dem.Material, got {type(material).__name__}")
+        for name in ("density", "radius"):
+            if getattr(material, name) != getattr(self.material, name):
+                raise ValueError(f"set_material cannot change {name} (it fixed the grain masses)")
+        r_min = min(float(c[4].min()) for c in self._chunks) if self._chunks else None
+        timestep.check_dt(self.dt, material, self.effects, radius=r_min)
+        self.material = material
+        if self._built:
+            self._write_coefficients()
+
     def set_drum_speed(self, wall: int, angular_velocity: float):
         """Set the angular velocity [rad/s] of the drum added as wall index ``wall``."""
         if wall not in self._drum_speed:
@@ -187,9 +204,7 @@ class Simulation:
         for k, omega in self._drum_speed.items():
             self._wall_set.drum[self._drum_order[k]].omega = omega
         self.periodic.load()
-        m = self.material
-        for name in ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r"):
-            setattr(self.coef[None], name, getattr(m, name))
+        self._write_coefficients()
         self.coef[None].dt = self.dt
         self.coef[None].half_skin_sq = (0.5 * self.skin) ** 2
         self.coef[None].gravity = self.effects.gravity or (0.0, 0.0, 0.0)
@@ -198,6 +213,10 @@ class Simulation:
         self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
         self._built = True
         self._rebuild(save_old=True)
+
+    def _write_coefficients(self):
+        for name in ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r"):
+            setattr(self.coef[None], name, getattr(self.material, name))
 
     def _rebuild(self, save_old=True):
         """Rebuild the partner lists, growing the pool until every grain's list fits."""

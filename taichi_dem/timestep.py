@@ -121,3 +121,24 @@ def check_dt(dt: float, material: Material, effects: Effects, radius: float | No
             f"{contact_time(material, r, r):.4g} s, try dt = t_c/50 = "
             f"{contact_time(material, r, r) / 50:.4g} s")
     return dt
+
+
+def gamma_for_restitution(material: Material, restitution: float, radius: float | None = None) -> float:
+    """gamma_n [kg/s] that gives the pair of grains the restitution ``e`` in (0, 1]:
+    ``zeta = -ln e / sqrt(pi^2 + ln^2 e)``, ``gamma_n = 2 zeta sqrt(m* k_n)``."""
+    e = positive("restitution", restitution)
+    if e > 1.0:
+        raise ValueError(f"restitution must be in (0, 1], got {e}")
+    log_e = math.log(e)
+    zeta = -log_e / math.sqrt(math.pi**2 + log_e**2)
+    return 2.0 * zeta * math.sqrt(reduced_mass(material, radius, radius) * material.k_n)
+
+
+def settling_material(material: Material, restitution: float = 0.3) -> Material:
+    """``material`` with strong normal and tangential damping (restitution ``e``), for
+    bringing a fresh packing to rest quickly before the measured run."""
+    import dataclasses
+
+    gamma = gamma_for_restitution(material, restitution)
+    return dataclasses.replace(material, gamma_n=max(gamma, material.gamma_n),
+                               gamma_t=max(gamma, material.gamma_t))

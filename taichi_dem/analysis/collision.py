@@ -80,3 +80,60 @@ def head_on(material: Material | None = None, effects: Effects | None = None, sp
     rel_after = vel[0, 0] - vel[1, 0]
     return CollisionResult(restitution=-rel_after / speed, contact_time=end - start,
                            max_overlap=float(d.max()), velocity_after=vel, steps=sim.steps)
+
+
+@dataclasses.dataclass(frozen=True)
+class WallImpactResult:
+    """Outcome of an oblique grain-wall impact (wall normal +z, approach in the x-z plane).
+
+    Attributes:
+        normal_restitution: -v_z after / v_z before [-].
+        tangential_velocity: v_x after [m/s].
+        spin: omega_y after [rad/s].
+        steps: steps simulated.
+    """
+
+    normal_restitution: float
+    tangential_velocity: float
+    spin: float
+    steps: int
+
+
+def wall_impact(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
+                angle_deg: float = 80.0, dt: float | None = None, precision: str = "f64",
+                frame_every: int = 0, on_frame=None) -> WallImpactResult:
+    """A grain hits the plane z = 0 at ``speed`` [m/s], ``angle_deg`` from the normal, no spin.
+
+    With gross sliding throughout the contact (``tan(angle) > 3.5 mu (1 + e)``)
+    the closed forms are ``v_x = v_t - mu (1 + e) v_n`` and ``omega_y = 2.5 mu
+    (1 + e) v_n / R``, with ``e`` the wall restitution (``m* = m``).
+    ``on_frame(sim)`` is called every ``frame_every`` steps when given.
+    """
+    material = Material() if material is None else material
+    effects = dataclasses.replace(Effects(rolling=None) if effects is None else effects, gravity=None)
+    if dt is None:
+        dt = timestep.dt_fraction(material, 50.0)
+    a = math.radians(angle_deg)
+    v = speed * np.array([math.sin(a), 0.0, -math.cos(a)])
+    sim = Simulation(material, effects, dt=dt, precision=precision)
+    from ..walls import PlaneWall
+    sim.add_wall(PlaneWall(point=(0, 0, 0), normal=(0, 0, 1)))
+    r = material.radius
+    sim.add_particles([[0.0, 0.0, r - 2.5 * dt * v[2]]], velocity=[v])
+    t_wall = math.pi * math.sqrt(material.mass() / material.k_n)
+    steps = int(math.ceil(2.5 * t_wall / dt))
+    for k in range(steps):
+        sim.step(1)
+        if on_frame is not None and frame_every and k % frame_every == 0:
+            on_frame(sim)
+    s = sim.snapshot()
+    return WallImpactResult(normal_restitution=-s["velocity"][0, 2] / v[2],
+                            tangential_velocity=s["velocity"][0, 0], spin=s["angular_velocity"][0, 1],
+                            steps=sim.steps)
+
+
+def wall_restitution(material: Material) -> float:
+    """Restitution of the literal eq. (1) against a wall (partner mass infinite: m* = m)."""
+    m = material.mass()
+    zeta = material.gamma_n / (2.0 * math.sqrt(m * material.k_n))
+    return math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))

@@ -1,0 +1,89 @@
+"""Initial packings: grains placed without overlap, reproducibly from a seed (numpy).
+
+Grains sit on a cubic lattice of spacing ``2.04 R_max`` with a small random
+jitter (at most 0.01 R_max per axis, so neighbours never touch), filling the
+container from the bottom (along gravity) up; a settling run then compacts
+the loose lattice into a random packing.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._validate import count, non_negative, positive
+from .walls import Drum
+
+#: Solid fraction of a settled random packing of spheres, used to turn a
+#: fill fraction of the drum volume into a number of grains.
+BULK_SOLID_FRACTION = 0.60
+
+
+def radii(n: int, radius: float, spread: float = 0.0, seed: int = 0) -> np.ndarray:
+    """``n`` radii [m] uniform in ``radius * [1 - spread, 1 + spread]`` (spread in [0, 1))."""
+    spread = non_negative("spread", spread)
+    if spread >= 1.0:
+        raise ValueError(f"spread must be in [0, 1), got {spread}")
+    rng = np.random.default_rng(seed)
+    return radius * (1.0 + spread * rng.uniform(-1.0, 1.0, n))
+
+
+def grains_for_fill(drum: Drum, radius: float, fill_fraction: float) -> int:
+    """Number of grains of ``radius`` whose settled bed fills ``fill_fraction`` of the drum."""
+    fill_fraction = positive("fill_fraction", fill_fraction)
+    if fill_fraction > 1.0:
+        raise ValueError(f"fill_fraction must be in (0, 1], got {fill_fraction}")
+    drum_volume = math.pi * drum.radius**2 * drum.length
+    grain_volume = 4.0 / 3.0 * math.pi * radius**3
+    return max(1, int(round(fill_fraction * drum_volume * BULK_SOLID_FRACTION / grain_volume)))
+
+
+def _frame(axis, gravity):
+    """Unit vectors (along the axis, up, horizontal) of a drum's cross-section."""
+    axis = np.asarray(axis, float)
+    g = np.asarray(gravity if gravity is not None else (0.0, 0.0, -1.0), float)
+    up = -g - (-g @ axis) * axis
+    if np.linalg.norm(up) < 1e-12:
+        raise ValueError("gravity is parallel to the drum axis: the drum has no 'bottom'")
+    up /= np.linalg.norm(up)
+    return axis, up, np.cross(axis, up)
+
+
+def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0,
+              axial_bounds=None) -> np.ndarray:
+    """Positions [m] (N, 3) for grains of radii ``grain_radius`` (N,) inside ``drum``.
+
+    Lattice sites inside the drum (clear of the shell and, with end walls, of
+    the end walls; otherwise within ``axial_bounds`` = (lo, hi) along the axis
+    relative to the centre, default +-length/2) are taken from the lowest up.
+    Raises ``ValueError`` when the grains do not fit.
+    """
+    grain_radius = np.asarray(grain_radius, float)
+    n = count("number of grains", len(grain_radius))
+    r_max = float(grain_radius.max())
+    spacing = 2.04 * r_max
+    axis, up, horizontal = _frame(drum.axis, gravity)
+    lo, hi = (-drum.length / 2, drum.length / 2) if axial_bounds is None else axial_bounds
+    if drum.end_walls:
+        lo, hi = lo + r_max * 1.02, hi - r_max * 1.02
+    else:
+        hi = hi - spacing / 2          # periodic: keep the images clear of each other
+    m_axial = int(math.floor((hi - lo) / spacing)) + 1
+    if hi < lo or m_axial < 1:
+        raise ValueError(f"the drum length {drum.length} m is too short for grains of radius {r_max} m")
+    axial = lo + spacing * np.arange(m_axial)
+    reach = drum.radius - 1.02 * r_max
+    m = int(math.floor(reach / spacing))
+    u = spacing * np.arange(-m, m + 1)
+    hh, vv, aa = np.meshgrid(u, u, axial, indexing="ij")
+    inside = hh**2 + vv**2 <= (reach - 0.02 * r_max) ** 2
+    sites = np.stack([hh[inside], vv[inside], aa[inside]], axis=1)
+    if len(sites) < n:
+        raise ValueError(f"{n} grains do not fit in the drum (room for {len(sites)} on the filling "
+                         f"lattice); lower fill_fraction or the grain radius")
+    rng = np.random.default_rng(seed)
+    order = np.lexsort((rng.random(len(sites)), sites[:, 1]))      # lowest first, ties at random
+    sites = sites[order[:n]]
+    sites += rng.uniform(-0.01, 0.01, sites.shape) * r_max
+    centre = np.asarray(drum.center, float)
+    return centre + sites[:, 0:1] * horizontal + sites[:, 1:2] * up + sites[:, 2:3] * axis

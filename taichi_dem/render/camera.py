@@ -1,0 +1,80 @@
+"""A perspective camera looking along a drum's axis, and its projection to pixels."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..fill import _frame
+from ..walls import Drum
+
+
+@dataclasses.dataclass(frozen=True)
+class DrumCamera:
+    """Pinhole camera; ``fov`` is the vertical field of view [degrees].
+
+    Screen right is ``forward x up``; images have row 0 at the top.
+    """
+
+    eye: tuple
+    target: tuple
+    up: tuple
+    fov: float
+    width: int
+    height: int
+
+    @classmethod
+    def along_axis(cls, drum: Drum, gravity=(0.0, 0.0, -9.81), width=800, height=600,
+                   fov=40.0, margin=1.12) -> "DrumCamera":
+        """Look along ``+axis`` at the drum centre, gravity down the image, drum filling the view."""
+        axis, up, _ = _frame(drum.axis, gravity)
+        half = math.tan(math.radians(fov) / 2)
+        distance = margin * drum.radius / (half * min(1.0, width / height)) + drum.length / 2
+        centre = np.asarray(drum.center, float)
+        return cls(tuple(centre - distance * axis), tuple(centre), tuple(up), fov, int(width), int(height))
+
+    def basis(self):
+        """(right, up, forward) unit vectors of the camera."""
+        f = np.asarray(self.target, float) - np.asarray(self.eye, float)
+        f /= np.linalg.norm(f)
+        r = np.cross(f, np.asarray(self.up, float))
+        r /= np.linalg.norm(r)
+        return r, np.cross(r, f), f
+
+    def project(self, points) -> np.ndarray:
+        """(N, 3) world points [m] -> (N, 3): pixel column, pixel row, depth [m]."""
+        r, u, f = self.basis()
+        rel = np.atleast_2d(np.asarray(points, float)) - np.asarray(self.eye, float)
+        depth = rel @ f
+        half = math.tan(math.radians(self.fov) / 2)
+        aspect = self.width / self.height
+        x_ndc = (rel @ r) / (depth * half * aspect)
+        y_ndc = (rel @ u) / (depth * half)
+        return np.stack([(x_ndc + 1) / 2 * self.width, (1 - y_ndc) / 2 * self.height, depth], axis=1)
+
+    def pixels_per_metre(self, depth) -> np.ndarray:
+        """Scale [px/m] of a length normal to the view at ``depth`` [m]."""
+        return self.height / (2 * math.tan(math.radians(self.fov) / 2) * np.asarray(depth, float))
+
+
+def rim_points(drum: Drum, angle: float, segments: int = 96, spokes: int = 4):
+    """Polylines of the drum outline at its near end: the rim circle and rotating spokes.
+
+    Returns (circle (segments+1, 3), ticks (spokes, 2, 3)) in world coordinates;
+    the ticks run from 0.9 R_d to R_d at ``angle + 2 pi k / spokes`` so the
+    drum's rotation shows.
+    """
+    axis = np.asarray(drum.axis, float)
+    a = np.cross(axis, [1.0, 0.0, 0.0])
+    if np.linalg.norm(a) < 1e-6:
+        a = np.cross(axis, [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(axis, a)
+    near = np.asarray(drum.center, float) - axis * drum.length / 2
+    t = np.linspace(0, 2 * math.pi, segments + 1)
+    circle = near + drum.radius * (np.cos(t)[:, None] * a + np.sin(t)[:, None] * b)
+    phi = angle + 2 * math.pi * np.arange(spokes) / spokes
+    direction = np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b
+    ticks = np.stack([near + 0.9 * drum.radius * direction, near + drum.radius * direction], axis=1)
+    return circle, ticks

@@ -1,0 +1,106 @@
+"""Every scene runs headless for a few frames, and its end state is checked."""
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes")
+sys.path.insert(0, SCENES)
+
+import collision  # noqa: E402
+import rolling_resistance  # noqa: E402
+import rotating_drum  # noqa: E402
+
+import taichi_dem as td  # noqa: E402
+
+QUICK = ["--settle", "0.01", "--duration", "0.02", "--fps", "100", "--width", "160", "--height", "120",
+         "--quiet"]
+
+
+def inside_drum(rows_dir, drum_radius=0.025, length=0.01):
+    from taichi_dem.io.snapshots import load_npz
+    last = sorted(f for f in os.listdir(rows_dir) if f.endswith(".npz"))[-1]
+    s = load_npz(os.path.join(rows_dir, last))
+    radial = np.hypot(s["position"][:, 0], s["position"][:, 2])
+    overlap_allowed = 0.05 * s["radius"]
+    return bool(np.all(radial + s["radius"] <= drum_radius + overlap_allowed)
+                and np.all(np.abs(s["position"][:, 1]) + s["radius"] <= length / 2 + overlap_allowed)), s
+
+
+def test_rotating_drum_writes_frames_movie_csv_and_snapshots(tmp_path):
+    r = rotating_drum.run(QUICK + ["--out", str(tmp_path), "--rpm", "30"])
+    assert len(os.listdir(tmp_path / "frames")) == len(r["rows"]) == 3
+    for key in ("mp4", "gif", "plot"):
+        assert os.path.getsize(r[key]) > 1000
+    assert len(list((tmp_path / "snapshots").glob("*.vtu"))) == 3
+    ok, snap = inside_drum(tmp_path / "snapshots")
+    assert ok and np.all(np.isfinite(snap["velocity"]))
+    # the drum turned at 30 rpm for the measured frames
+    assert r["rows"][-1]["drum_turns"] == pytest.approx(0.5 * (r["rows"][-1]["time_s"] - r["rows"][0]["time_s"]),
+                                                        rel=1e-6)
+    assert r["rows"][-1]["froude"] == pytest.approx((math.pi) ** 2 * 0.025 / 9.81, rel=1e-9)
+    lines = open(r["csv"]).read().splitlines()
+    assert lines[0].startswith("frame,time_s,drum_turns,angle_of_repose_deg,froude")
+    assert len(lines) == 4
+
+
+def test_periodic_polydisperse_drum_with_software_renderer(tmp_path):
+    r = rotating_drum.run(QUICK + ["--out", str(tmp_path), "--periodic", "--spread", "0.2", "--renderer",
+                                   "software", "--coloring", "initial", "--no-movie", "--rolling", "viscous"])
+    assert r["renderer"].startswith("software")
+    from taichi_dem.io.snapshots import load_npz
+    s = load_npz(str(sorted((tmp_path / "snapshots").glob("*.npz"))[-1]))
+    assert np.all(np.hypot(s["position"][:, 0], s["position"][:, 2]) + s["radius"] <= 0.025 * 1.002)
+    assert np.all(np.abs(s["position"][:, 1]) <= 0.005)        # wrapped into the periodic axis
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--rpm", "-5"], "--rpm must be a finite number >= 0"),
+    (["--fill", "1.5"], r"--fill must be in \(0, 1\]"),
+    (["--fill", "0"], r"--fill must be in \(0, 1\]"),
+    (["--coloring", "rainbow"], "--coloring must be one of"),
+    (["--renderer", "povray"], "--renderer must be one of"),
+    (["--duration", "0"], "--duration must be > 0"),
+    (["--spread", "1.0"], r"--spread must be in \[0, 1\)"),
+])
+def test_bad_drum_options_are_refused(argv, match):
+    with pytest.raises(ValueError, match=match):
+        rotating_drum.parse_args(argv)
+
+
+def test_collision_scene_matches_closed_forms(tmp_path, capsys):
+    r = collision.main(["--out", str(tmp_path), "--frames", "2"])
+    mat = td.Material()
+    assert r["head_on"].restitution == pytest.approx(td.restitution(mat), rel=5e-3)
+    assert r["head_on"].contact_time == pytest.approx(td.contact_time(mat), rel=5e-3)
+    assert r["wall"].spin == pytest.approx(r["spin_closed_form"], rel=1e-3)
+    assert r["wall"].tangential_velocity == pytest.approx(r["vt_closed_form"], rel=1e-3)
+    assert r["wall"].normal_restitution == pytest.approx(r["restitution_wall"], rel=5e-3)
+    assert len(r["frames"]) == 2 and all(os.path.getsize(f) > 500 for f in r["frames"])
+    assert "closed form" in capsys.readouterr().out
+
+
+def test_rolling_resistance_scene_runs_both_models(tmp_path):
+    res = rolling_resistance.main(QUICK + ["--out", str(tmp_path), "--no-movie", "--no-snapshots"])
+    assert set(res) == {"none", "sds"}
+    for model in ("none", "sds"):
+        assert len(os.listdir(tmp_path / model / "frames")) == 3
+        assert np.isfinite(res[model][0])
+
+
+@pytest.mark.slow
+def test_angle_of_repose_grows_with_rotation_speed(tmp_path):
+    """Rolling regime (Fr << 1): a faster drum lifts the bed higher before it avalanches.
+    A small periodic drum, 2 s at each speed after settling; ~3 minutes."""
+    angles = {}
+    for rpm in (10, 40):
+        r = rotating_drum.run(["--rpm", str(rpm), "--drum-radius", "0.015", "--length", "0.008", "--periodic",
+                               "--fill", "0.35", "--settle", "0.2", "--duration", "2.0", "--fps", "10",
+                               "--no-movie", "--no-snapshots", "--quiet", "--width", "160", "--height", "120",
+                               "--out", str(tmp_path / str(rpm))])
+        half = [row["angle_of_repose_deg"] for row in r["rows"][len(r["rows"]) // 2:]]
+        angles[rpm] = np.mean(half)
+        assert np.all(np.isfinite(half)) and np.all(np.array(half) > 0)
+    assert angles[40] > angles[10] + 1.0
