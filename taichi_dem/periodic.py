@@ -44,8 +44,10 @@ def parse_periodic(periodic) -> tuple:
 class Periodic:
     """Compile-time axis flags and run-time box fields (lo [m], length [m])."""
 
-    def __init__(self, group, periodic, real_type):
-        self.flags, self.lo_values, self.length_values = parse_periodic(periodic)
+    def __init__(self, group, periodic, real_type, origin=(0.0, 0.0, 0.0)):
+        self.flags, lo, self.length_values = parse_periodic(periodic)
+        # the box's lower corner relative to the simulation's origin
+        self.lo_values = tuple(lo[a] - float(origin[a]) if self.flags[a] else 0.0 for a in range(3))
         self.any = any(self.flags)
         self.lo = group.vector(real_type) if self.any else None
         self.length = group.vector(real_type) if self.any else None

@@ -11,7 +11,7 @@ import taichi as ti
 
 from . import backend, timestep
 from .backend import SERIAL_BELOW
-from ._validate import choice, count, points, real
+from ._validate import choice, count, finite_vector, points, real
 from .contacts.grid import HashGrid
 from .contacts.pool import ContactPool
 from .contacts.response import incoming_loads, own_pair_loads, wall_loads
@@ -47,6 +47,9 @@ class Simulation:
             has moved ``skin / 2``. ``0`` rebuilds every step.
         contacts_per_grain: initial capacity of each grain's half list of
             partners (j > i; it grows on demand).
+        origin: point [m] the fields store positions relative to (default: the
+            centroid of the grains at the first step). Snapshots and walls use
+            world coordinates; the offset keeps f32 precise far from (0, 0, 0).
 
     Walls and grains may be added in any order before the first ``step``;
     the fields are allocated and the kernels compiled then.
@@ -54,7 +57,7 @@ class Simulation:
 
     def __init__(self, material: Material | None = None, effects: Effects | None = None,
                  dt: float | None = None, precision: str = "f64", periodic=None,
-                 skin: float | None = None, contacts_per_grain: int = 8):
+                 skin: float | None = None, contacts_per_grain: int = 8, origin=None):
         material = Material() if material is None else material
         effects = Effects() if effects is None else effects
         if not isinstance(material, Material):
@@ -71,6 +74,7 @@ class Simulation:
         if skin is not None and real("skin", skin) < 0:
             raise ValueError(f"skin must be >= 0 [m], got {skin!r}")
         self.skin_request = skin
+        self.origin_request = None if origin is None else finite_vector("origin", origin)
         self.contacts_per_grain = count("contacts_per_grain", contacts_per_grain)
         if self.contacts_per_grain < 1:
             raise ValueError("contacts_per_grain must be >= 1")
@@ -184,6 +188,7 @@ class Simulation:
         backend.ensure_initialized()
         pos, vel, spin, angle, rad = (np.concatenate(a) for a in zip(*self._chunks))
         r_min, r_max = float(rad.min()), float(rad.max())
+        self.origin = np.asarray(self.origin_request if self.origin_request is not None else pos.mean(axis=0))
         timestep.check_dt(self.dt, self.material, self.effects, radius=r_min)
         self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
         self.real = PRECISIONS[self.precision]
@@ -191,7 +196,7 @@ class Simulation:
         self.state = ParticleState(g, n, self.real)
         self._wall_set = WallSet(g, self.walls, n, self.real, self.effects)
         self._drum_order = {k: m for m, k in enumerate(sorted(self._drum_speed))}
-        self.periodic = Periodic(g, self.periodic_spec, self.real)
+        self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
         vec = ti.types.vector(3, self.real)
         self.coef = g.struct({name: self.real for name in (
             "k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r",
@@ -199,8 +204,8 @@ class Simulation:
         self._rebuild_flag = g.scalar(ti.i32)
         self._bad_grain = g.scalar(ti.i32)
         g.finalize()
-        self.state.load(pos, vel, spin, angle, rad, self.material.density)
-        self._wall_set.load()
+        self.state.load(pos - self.origin, vel, spin, angle, rad, self.material.density)
+        self._wall_set.load(origin=self.origin)
         for k, omega in self._drum_speed.items():
             self._wall_set.drum[self._drum_order[k]].omega = omega
         self.periodic.load()
@@ -290,7 +295,7 @@ class Simulation:
 
     def _raise_nonfinite(self):
         i = int(self._bad_grain[None])
-        snap = self.state.to_numpy()
+        snap = self.snapshot()
         bad = [q for q in ("position", "velocity", "angular_velocity", "force", "torque")
                if not np.all(np.isfinite(snap[q][i]))]
         raise NonFiniteStateError(
@@ -325,4 +330,6 @@ class Simulation:
                                           for a in zip(*self._chunks)) if self._chunks else \
                 (np.zeros((0, 3)),) * 4 + (np.zeros(0),)
             return {"position": pos, "velocity": vel, "angular_velocity": spin, "angle": angle, "radius": rad}
-        return self.state.to_numpy()
+        snap = self.state.to_numpy()
+        snap["position"] += self.origin
+        return snap

@@ -113,13 +113,15 @@ class WallSet:
         self.xi_t = group.vector(real, shape) if has and effects.tangential else None
         self.theta_r = group.vector(real, shape) if has and effects.rolling_history else None
 
-    def load(self):
-        """Write the wall parameters into the fields (after the group is finalised)."""
+    def load(self, origin=(0.0, 0.0, 0.0)):
+        """Write the wall parameters into the fields (after the group is finalised),
+        positions relative to the simulation's ``origin``."""
+        o = tuple(float(c) for c in origin)
         for k, w in enumerate(self.planes):
-            self.plane[k].point = w.point
+            self.plane[k].point = tuple(p - q for p, q in zip(w.point, o))
             self.plane[k].normal = w.normal
         for k, d in enumerate(self.drums):
-            self.drum[k].center = d.center
+            self.drum[k].center = tuple(p - q for p, q in zip(d.center, o))
             self.drum[k].axis = d.axis
             self.drum[k].radius = d.radius
             self.drum[k].half_length = 0.5 * d.length

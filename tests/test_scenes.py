@@ -92,15 +92,15 @@ def test_rolling_resistance_scene_runs_both_models(tmp_path):
 
 @pytest.mark.slow
 def test_angle_of_repose_grows_with_rotation_speed(tmp_path):
-    """Rolling regime (Fr << 1): a faster drum lifts the bed higher before it avalanches.
-    A small periodic drum, 2 s at each speed after settling; ~3 minutes."""
+    """Rolling regime (Fr = 0.006 and 0.10): a faster drum lifts the bed higher before
+    it flows down. The default drum (928 grains, end walls), 1.5 s at each speed after
+    settling; about 8 minutes on 2 cores."""
     angles = {}
-    for rpm in (10, 40):
-        r = rotating_drum.run(["--rpm", str(rpm), "--drum-radius", "0.015", "--length", "0.008", "--periodic",
-                               "--fill", "0.35", "--settle", "0.2", "--duration", "2.0", "--fps", "10",
-                               "--no-movie", "--no-snapshots", "--quiet", "--width", "160", "--height", "120",
+    for rpm in (15, 60):
+        r = rotating_drum.run(["--rpm", str(rpm), "--duration", "1.5", "--fps", "10", "--no-movie",
+                               "--no-snapshots", "--quiet", "--width", "160", "--height", "120",
                                "--out", str(tmp_path / str(rpm))])
         half = [row["angle_of_repose_deg"] for row in r["rows"][len(r["rows"]) // 2:]]
         angles[rpm] = np.mean(half)
         assert np.all(np.isfinite(half)) and np.all(np.array(half) > 0)
-    assert angles[40] > angles[10] + 1.0
+    assert angles[60] > angles[15] + 1.0, angles
