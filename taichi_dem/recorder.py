@@ -49,6 +49,9 @@ class DrumRecorder:
         """Render and save the current state; append a CSV row when ``measure``."""
         k = len(self.frames)
         snap = self.sim.snapshot()
+        for key in ("position", "velocity", "angular_velocity"):
+            if not np.all(np.isfinite(snap[key])):
+                raise FloatingPointError(f"non-finite {key} at t = {self.sim.time:.6g} s: frame {k} not written")
         omega = self.sim.drum_speed(self.drum_index)
         t0 = time.perf_counter()
         colours = grain_colors(self.coloring, snap, initial_h=self.initial_h, speed_scale=self.speed_scale)

@@ -11,7 +11,8 @@ def lattice_cluster(n_side, radius, spacing_factor=2.6, speed=0.3, seed=0, box=N
     rng = np.random.default_rng(seed)
     a = spacing_factor * radius
     idx = np.stack(np.meshgrid(*[np.arange(n_side)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    pos = (idx - (n_side - 1) / 2) * a + rng.uniform(-0.1, 0.1, idx.shape) * radius
+    jitter = min(0.1, 0.45 * (spacing_factor - 2.0)) * radius      # never overlapping at the start
+    pos = (idx - (n_side - 1) / 2) * a + rng.uniform(-1.0, 1.0, idx.shape) * jitter
     if box is not None:
         pos += 0.5 * (box[0] + box[1])
     vel = rng.normal(0, speed, pos.shape)

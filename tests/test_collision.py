@@ -95,6 +95,7 @@ def test_collision_far_from_origin_in_f64_is_unchanged():
     assert far.restitution == pytest.approx(near.restitution, rel=1e-6)
 
 
+@pytest.mark.filterwarnings("ignore:1 pairs of grains start overlapping")
 def test_momentum_exchange_is_symmetric_to_the_bit():
     """Each pair is evaluated by both grains with mirrored signs: F_ji = -F_ij exactly."""
     mat = td.Material()

@@ -1,0 +1,92 @@
+"""Checkpoints: the full state of a simulation in one .npz file, written atomically.
+
+What is saved: the configuration (material, effects, dt, precision, periodic
+box, skin, origin, walls, the drums' speeds and angles, step count) as JSON,
+the grain fields in the simulation's own precision (positions relative to
+its origin, so nothing is rounded), the contact lists with their history,
+and the wall-contact histories. Loading rebuilds the neighbour lists from the
+saved positions and carries the saved histories into them. Forces sum only
+touching pairs, in partner order, whatever the rebuild schedule, so a resumed
+run follows the uninterrupted one bit for bit.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from .atomic import atomic_path
+
+FORMAT = "taichi_dem checkpoint 1"
+_STATE = ("position", "velocity", "angular_velocity", "angle", "radius", "inv_mass", "inv_inertia", "force", "torque")
+
+
+def _wall_dict(wall) -> dict:
+    return {"type": type(wall).__name__, **dataclasses.asdict(wall)}
+
+
+def save(sim, path: str):
+    """Write ``sim`` (built or not yet stepped) to ``path`` (.npz)."""
+    sim.build()
+    cfg = {
+        "format": FORMAT,
+        "material": dataclasses.asdict(sim.material),
+        "effects": dataclasses.asdict(sim.effects),
+        "dt": sim.dt, "precision": sim.precision, "periodic": sim.periodic_spec,
+        "skin": sim.skin_request, "capacity": sim.pool.capacity, "origin": sim.origin.tolist(),
+        "walls": [_wall_dict(w) for w in sim.walls],
+        "drum_speed": {str(k): v for k, v in sim._drum_speed.items()},
+        "drum_angle": {str(k): v for k, v in sim._drum_angle.items()},
+        "steps": sim.steps, "rebuilds": sim.rebuilds,
+    }
+    arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in _STATE}
+    pool = sim.pool
+    arrays["pool_count"] = pool.count.to_numpy()
+    arrays["pool_partner"] = pool.partner.to_numpy()
+    for name in ("xi_t", "theta_r"):
+        if getattr(pool, name) is not None:
+            arrays[f"pool_{name}"] = getattr(pool, name).to_numpy()
+        if getattr(sim._wall_set, name) is not None:
+            arrays[f"wall_{name}"] = getattr(sim._wall_set, name).to_numpy()
+    with atomic_path(path, ".npz") as tmp:
+        np.savez(tmp, config=np.array(json.dumps(cfg)), **arrays)
+
+
+def load(path: str):
+    """A :class:`Simulation` in the state saved at ``path``, ready to step."""
+    from ..material import Effects, Material
+    from ..simulation import Simulation
+    from ..walls import Drum, PlaneWall
+
+    with np.load(path, allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    cfg = json.loads(str(data["config"]))
+    if cfg.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a {FORMAT!r} file")
+    effects = cfg["effects"]
+    if effects["gravity"] is not None:
+        effects["gravity"] = tuple(effects["gravity"])
+    periodic = None if cfg["periodic"] is None else {k: tuple(v) for k, v in cfg["periodic"].items()}
+    sim = Simulation(Material(**cfg["material"]), Effects(**effects), dt=cfg["dt"],
+                     precision=cfg["precision"], periodic=periodic, skin=cfg["skin"],
+                     contacts_per_grain=cfg["capacity"], origin=cfg["origin"])
+    kinds = {"PlaneWall": PlaneWall, "Drum": Drum}
+    for w in cfg["walls"]:
+        w = dict(w)
+        sim.add_wall(kinds[w.pop("type")](**w))
+    for k, v in cfg["drum_speed"].items():
+        sim.set_drum_speed(int(k), v)
+    state = {name: data[f"state_{name}"] for name in _STATE}
+    sim.add_particles(state["position"].astype(np.float64) + np.asarray(cfg["origin"]),
+                      radius=state["radius"].astype(np.float64))
+    sim._resuming = True
+    sim.build()
+    for name in _STATE:
+        getattr(sim.state, name).from_numpy(state[name])
+    sim._restore_contacts(data["pool_count"], data["pool_partner"], data.get("pool_xi_t"),
+                          data.get("pool_theta_r"), data.get("wall_xi_t"), data.get("wall_theta_r"))
+    sim.steps = cfg["steps"]
+    sim.rebuilds = cfg["rebuilds"]
+    sim._drum_angle = {int(k): v for k, v in cfg["drum_angle"].items()}
+    return sim
