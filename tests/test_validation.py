@@ -85,3 +85,49 @@ def test_walls_and_steps_are_checked():
         sim.step(1.5)
     with pytest.raises(ValueError, match="no grains"):
         sim.step(1)
+
+
+def test_grains_outside_the_walls_at_start_are_refused():
+    drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.01, length=0.006)
+    sim = td.Simulation()
+    sim.add_wall(drum)
+    sim.add_particles([[0, 0, 0], [0.0095, 0, 0]])            # the second pokes through the shell
+    with pytest.raises(ValueError, match=r"grain 1 .* starts outside wall 0 \(Drum\)"):
+        sim.step(1)
+    sim = td.Simulation()
+    sim.add_wall(drum)
+    sim.add_particles([[0, 0.0028, 0]])                        # through an end wall
+    with pytest.raises(ValueError, match="starts outside wall 0"):
+        sim.step(1)
+    sim = td.Simulation()
+    sim.add_wall(td.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1)))
+    sim.add_particles([[0, 0, 0.002], [0, 0.01, -0.001]])
+    with pytest.raises(ValueError, match=r"grain 1 .* starts behind wall 0 \(PlaneWall\)"):
+        sim.step(1)
+
+
+def test_overlapping_grains_at_start_are_warned_about():
+    sim = td.Simulation(td.Material(), td.Effects(gravity=None))
+    sim.add_particles([[0, 0, 0], [1.9e-3, 0, 0], [0.01, 0, 0]])
+    with pytest.warns(UserWarning, match=r"1 pairs of grains start overlapping .* grains 0 and 1, 10\.0%"):
+        sim.step(1)
+
+
+def test_a_run_that_goes_non_finite_stops_at_once_naming_step_grain_and_quantity(tmp_path):
+    from taichi_dem.recorder import DrumRecorder
+    from taichi_dem.render import DrumCamera, make_renderer
+
+    drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.01, length=0.006)
+    sim = td.Simulation(td.Material(), td.Effects())
+    k = sim.add_wall(drum)
+    sim.add_particles([[0, 0, -0.008], [0.003, 0, -0.008], [-0.003, 0, -0.008]])
+    sim.step(5)
+    sim.state.velocity[2] = [float("nan"), 0.0, 0.0]           # a corrupted state
+    with pytest.raises(td.NonFiniteStateError, match=r"at step 6 .* grain 2 has non-finite position, velocity"):
+        sim.step(10)
+    assert sim.steps == 6
+    rec = DrumRecorder(str(tmp_path), sim, k, make_renderer("software", DrumCamera.along_axis(drum, width=64,
+                                                                                                height=48), 3))
+    with pytest.raises(FloatingPointError, match="frame 0 not written"):
+        rec.frame()
+    assert not (tmp_path / "frames" / "frame_00000.png").exists()
