@@ -14,6 +14,8 @@ NPZ and a VTK snapshot; the end writes drum.mp4, drum.gif and the angle plot.
 The time step is t_c / --dt-fraction (default 20: 1/8.7 of the stability bound).
 """
 import argparse
+import contextlib
+import json
 import math
 import os
 import sys
@@ -24,6 +26,7 @@ import numpy as np
 import taichi_dem as td
 from taichi_dem import timestep
 from taichi_dem.fill import fill_drum, grains_for_fill, radii
+from taichi_dem.io.atomic import write_text
 from taichi_dem.recorder import DrumRecorder
 from taichi_dem.render import COLORINGS, RENDERERS, DrumCamera, make_renderer
 
@@ -63,6 +66,9 @@ def parse_args(argv=None):
     p.add_argument("--out", default=os.path.join("renders", "rotating_drum"), help="output folder")
     p.add_argument("--no-snapshots", action="store_true", help="skip the NPZ and VTK files")
     p.add_argument("--no-movie", action="store_true")
+    p.add_argument("--checkpoint-every", type=int, default=5,
+                   help="frames between checkpoints (0: none); an interrupted run resumes with --resume")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--arch", default=None, help="cpu or gpu (default: $TAICHI_DEM_ARCH or cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -88,6 +94,8 @@ def check_args(a):
         raise ValueError(f"--coloring must be one of {COLORINGS}, got {a.coloring!r}")
     if a.renderer not in RENDERERS:
         raise ValueError(f"--renderer must be one of {RENDERERS}, got {a.renderer!r}")
+    if a.checkpoint_every < 0:
+        raise ValueError(f"--checkpoint-every must be >= 0, got {a.checkpoint_every}")
     if a.width < 16 or a.height < 16:
         raise ValueError("--width and --height must be at least 16 pixels")
 
@@ -110,12 +118,38 @@ def build(a):
     return sim, mat, drum_index, omega, position
 
 
+def save_progress(out, sim, frames_done):
+    """Checkpoint after ``frames_done`` frames: the state file first, then progress.json
+    naming it, then the older state file goes; an interruption anywhere leaves a pair
+    that belongs together."""
+    name = f"checkpoint_{frames_done:05d}.npz"
+    sim.save(os.path.join(out, name))
+    progress = os.path.join(out, "progress.json")
+    old = json.load(open(progress))["checkpoint"] if os.path.exists(progress) else None
+    write_text(progress, json.dumps({"checkpoint": name, "frames_done": frames_done}))
+    if old and old != name:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(os.path.join(out, old))
+
+
 def run(argv=None) -> dict:
     """Run the scene; return the paths written and the timings."""
     a = parse_args(argv)
     td.init(arch=a.arch) if a.arch else td.ensure_initialized()
     wall_start = time.perf_counter()
     sim, mat, drum_index, omega, position = build(a)
+    progress = os.path.join(a.out, "progress.json")
+    frames_done = 0
+    if a.resume:
+        if not os.path.exists(progress):
+            raise ValueError(f"--resume: no checkpoint in {a.out} (progress.json is missing)")
+        saved = json.load(open(progress))
+        sim = td.Simulation.load(os.path.join(a.out, saved["checkpoint"]))
+        frames_done = saved["frames_done"]
+        position = np.load(os.path.join(a.out, "initial_position.npy"))
+    else:
+        os.makedirs(a.out, exist_ok=True)
+        np.save(os.path.join(a.out, "initial_position.npy"), position)
     drum = sim.walls[drum_index]
     camera = DrumCamera.along_axis(drum, GRAVITY, a.width, a.height)
     renderer = make_renderer(a.renderer, camera, sim.n_particles, origin=drum.center)
@@ -129,33 +163,42 @@ def run(argv=None) -> dict:
     bar = None
     if not a.quiet:
         from tqdm import tqdm
-        bar = tqdm(total=round(total * sim.dt, 6), unit="s sim", desc="drum", file=sys.stderr,
+        bar = tqdm(total=round(total * sim.dt, 6), initial=round(sim.steps * sim.dt, 6), unit="s sim",
+                   desc="drum", file=sys.stderr,
                    bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s simulated "
                               "[{elapsed}<{remaining}] {postfix}")
     sim_seconds = 0.0
-    # settle: drum at rest, strong damping; not measured
-    chunk = steps_per_frame
-    done = 0
-    while done < settle_steps:
-        n = min(chunk, settle_steps - done)
-        t0 = time.perf_counter()
-        sim.step(n)
-        sim_seconds += time.perf_counter() - t0
-        done += n
-        if bar:
-            bar.set_postfix_str("settling")
-            bar.update(round(n * sim.dt, 6))
-    # rotate with Table 1's coefficients, one frame every 1/fps s
-    sim.set_material(mat)
-    sim.set_drum_speed(drum_index, omega)
-    rec.frame(measure=True)
-    for k in range(n_frames):
+    if frames_done == 0:
+        # settle: drum at rest, strong damping; not measured
+        done = 0
+        while done < settle_steps:
+            n = min(steps_per_frame, settle_steps - done)
+            t0 = time.perf_counter()
+            sim.step(n)
+            sim_seconds += time.perf_counter() - t0
+            done += n
+            if bar:
+                bar.set_postfix_str("settling")
+                bar.update(round(n * sim.dt, 6))
+        # rotate with Table 1's coefficients, one frame every 1/fps s
+        sim.set_material(mat)
+        sim.set_drum_speed(drum_index, omega)
+        rec.frame(measure=True)
+        frames_done = 1
+        if a.checkpoint_every:
+            save_progress(a.out, sim, frames_done)
+    else:
+        rec.resume(frames_done)
+    for k in range(frames_done - 1, n_frames):
         t0 = time.perf_counter()
         sim.step(steps_per_frame)
         sim_seconds += time.perf_counter() - t0
         row = rec.frame()
+        frames_done = k + 2
+        if a.checkpoint_every and (frames_done % a.checkpoint_every == 0 or k == n_frames - 1):
+            save_progress(a.out, sim, frames_done)
         if bar:
-            bar.set_postfix_str(f"frames {k + 2}/{n_frames + 1}, angle {row['angle_of_repose_deg']:.1f} deg")
+            bar.set_postfix_str(f"frames {frames_done}/{n_frames + 1}, angle {row['angle_of_repose_deg']:.1f} deg")
             bar.update(round(steps_per_frame * sim.dt, 6))
     if bar:
         bar.close()

@@ -87,6 +87,21 @@ class DrumRecorder:
         self.io_seconds += time.perf_counter() - t1
         return row
 
+    def resume(self, frames_done: int):
+        """Continue after ``frames_done`` frames: keep their CSV rows and frame files."""
+        path = os.path.join(self.out_dir, "flow.csv")
+        self.rows = []
+        if os.path.exists(path):
+            with open(path) as f:
+                header = f.readline().strip().split(",")
+                for line in f:
+                    values = line.strip().split(",")
+                    row = {c: (int(v) if c == "frame" else float(v)) for c, v in zip(header, values)}
+                    if row["frame"] < frames_done:
+                        self.rows.append(row)
+        self.frames = [os.path.join(self.out_dir, "frames", f"frame_{k:05d}.png") for k in range(frames_done)]
+        self._write_csv()
+
     def _write_csv(self):
         lines = [",".join(CSV_COLUMNS)]
         for r in self.rows:

@@ -104,3 +104,33 @@ def test_angle_of_repose_grows_with_rotation_speed(tmp_path):
         angles[rpm] = np.mean(half)
         assert np.all(np.isfinite(half)) and np.all(np.array(half) > 0)
     assert angles[60] > angles[15] + 1.0, angles
+
+
+def test_interrupted_drum_run_keeps_its_frames_and_resumes_to_the_same_result(tmp_path, monkeypatch):
+    from taichi_dem.recorder import DrumRecorder
+    from taichi_dem.io.snapshots import load_npz
+
+    argv = QUICK + ["--duration", "0.06", "--checkpoint-every", "2", "--no-movie"]
+    whole = rotating_drum.run(argv + ["--out", str(tmp_path / "whole")])
+    # the same run, killed while writing frame 5 (after the checkpoint at 4 frames)
+    real_frame = DrumRecorder.frame
+
+    def killed_at_5(self, *args, **kw):
+        if len(self.frames) == 5:
+            raise KeyboardInterrupt
+        return real_frame(self, *args, **kw)
+
+    monkeypatch.setattr(DrumRecorder, "frame", killed_at_5)
+    with pytest.raises(KeyboardInterrupt):
+        rotating_drum.run(argv + ["--out", str(tmp_path / "cut")])
+    monkeypatch.setattr(DrumRecorder, "frame", real_frame)
+    cut = tmp_path / "cut"
+    assert sorted(os.listdir(cut / "frames")) == [f"frame_{k:05d}.png" for k in range(5)]
+    assert not [f for f in os.listdir(cut) if f.startswith(".tmp-")]
+    resumed = rotating_drum.run(argv + ["--out", str(cut), "--resume"])
+    assert open(cut / "flow.csv").read() == open(tmp_path / "whole" / "flow.csv").read()
+    assert len(resumed["rows"]) == len(whole["rows"]) == 7
+    a = load_npz(str(tmp_path / "whole" / "snapshots" / "state_00006.npz"))
+    b = load_npz(str(cut / "snapshots" / "state_00006.npz"))
+    np.testing.assert_array_equal(a["position"], b["position"])
+    assert sorted(f for f in os.listdir(cut) if f.startswith("checkpoint_")) == ["checkpoint_00007.npz"]
