@@ -29,6 +29,13 @@ EFFECT_SETS = {
     "+ rolling viscous": td.Effects(tangential=True, rolling="viscous"),
     "full (+ rolling sds)": td.Effects(tangential=True, rolling="sds"),
 }
+# Same physics as a row above, with an effect compiled in but its coefficients zero:
+# the difference in speed is what compiling the effect out saves.
+ZEROED = {
+    "tangential on, mu = 0 (= normal only)": (td.Effects(tangential=True, rolling=None), {"mu": 0.0}),
+    "rolling sds, k_r = gamma_r = mu_r = 0 (= + tangential)": (td.Effects(tangential=True, rolling="sds"),
+                                                              {"k_r": 0.0, "gamma_r": 0.0, "mu_r": 0.0}),
+}
 
 
 def bed_box(n, radius):
@@ -98,25 +105,31 @@ def main(argv=None):
     p.add_argument("--skin", type=float, nargs="+", default=[None],
                    help="Verlet skins [m] to compare (default: 0.2 R)")
     p.add_argument("--effects", nargs="+", default=list(EFFECT_SETS), choices=list(EFFECT_SETS))
+    p.add_argument("--zeroed", action="store_true",
+                   help="also run the effects compiled in with zero coefficients")
     p.add_argument("--threads", type=int, default=None)
     args = p.parse_args(argv)
     td.init(threads=args.threads)
     mat = td.Material()
-    print(f"| N | effects | skin [R] | precision | contacts/grain | rebuilds/1000 steps | "
+    print(f"| N | effects | skin [R] | precision | contacts/grain | rebuilds/1000 steps | pool MiB | "
           f"particle-steps/s (median of {args.repeats}) |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for n in args.n:
         pos = settled_bed(n, mat)
         steps = args.steps or max(50, int(2e6 / n))
         for skin in args.skin:
-            for name in args.effects:
-                sim = make_sim(pos, mat, EFFECT_SETS[name], skin=skin, precision=args.precision)
+            runs = [(name, EFFECT_SETS[name], mat) for name in args.effects]
+            if args.zeroed:
+                runs += [(name, fx, dataclasses.replace(mat, **zero)) for name, (fx, zero) in ZEROED.items()]
+            for name, fx, material in runs:
+                sim = make_sim(pos, material, fx, skin=skin, precision=args.precision)
                 rate, _ = particle_steps_per_second(sim, steps, args.repeats)
                 rebuilds = 1000 * (sim.rebuilds - 1) / max(sim.steps, 1)
                 z = 2 * sim.touching_pairs() / n
                 skin_r = (sim.skin / mat.radius)
+                mib = sim.pool.bytes_per_grain() * n / 2**20
                 print(f"| {n} | {name} | {skin_r:.2f} | {args.precision} | {z:.2f} | {rebuilds:.1f} | "
-                      f"{rate:.3e} |", flush=True)
+                      f"{mib:.1f} | {rate:.3e} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,6 @@ rolling model, gravity, walls, periodic axes) is a compile-time ``ti.static``
 branch that is never compiled and whose fields are never allocated.
 """
 
-import warnings
-
 import numpy as np
 import taichi as ti
 
@@ -20,8 +18,9 @@ from .contacts.response import incoming_loads, own_pair_loads, wall_loads
 from .fields import FieldGroup
 from .material import Effects, Material
 from .periodic import Periodic, parse_periodic
+from .startup_checks import check_inside_walls, warn_initial_overlaps
 from .state import ParticleState
-from .walls import WALL_TYPES, Drum, PlaneWall, WallSet
+from .walls import WALL_TYPES, Drum, WallSet
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
 _GRAINS_PER_TASK = 128   # grains per chunk handed to a CPU thread (measured: 32-512 within noise)
@@ -192,7 +191,7 @@ class Simulation:
         pos, vel, spin, angle, rad = (np.concatenate(a) for a in zip(*self._chunks))
         r_min, r_max = float(rad.min()), float(rad.max())
         if not self._resuming:
-            self._check_inside_walls(pos, rad)
+            check_inside_walls(self.walls, pos, rad)
         self.origin = np.asarray(self.origin_request if self.origin_request is not None else pos.mean(axis=0))
         timestep.check_dt(self.dt, self.material, self.effects, radius=r_min)
         self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
@@ -224,50 +223,7 @@ class Simulation:
         self._built = True
         self._rebuild(save_old=True)
         if not self._resuming:
-            self._warn_initial_overlaps()
-
-    def _check_inside_walls(self, pos, rad):
-        """Refuse grains that start outside a drum or behind a plane (by more than 1 % of R)."""
-        for k, w in enumerate(self.walls):
-            rel = pos - np.asarray(w.point if isinstance(w, PlaneWall) else w.center)
-            if isinstance(w, PlaneWall):
-                out = rel @ np.asarray(w.normal) < -0.01 * rad
-                where = "behind"
-            else:
-                axial = rel @ np.asarray(w.axis)
-                radial = np.linalg.norm(rel - axial[:, None] * np.asarray(w.axis), axis=1)
-                out = radial + rad > w.radius + 0.01 * rad
-                if w.end_walls:
-                    out |= np.abs(axial) + rad > w.length / 2 + 0.01 * rad
-                where = "outside"
-            if np.any(out):
-                i = int(np.argmax(out))
-                raise ValueError(f"grain {i} at {pos[i].tolist()} (radius {rad[i]:.4g} m) starts {where} "
-                                 f"wall {k} ({type(w).__name__}); {int(out.sum())} grains do; "
-                                 "every grain must start inside the walls")
-
-    def _warn_initial_overlaps(self, threshold=0.01):
-        """Warn when grains start overlapping by more than ``threshold`` of the smaller radius."""
-        count_ = self.pool.count.to_numpy()
-        if not count_.any():
-            return
-        partner = self.pool.partner.to_numpy()
-        i, k = np.nonzero(np.arange(partner.shape[1])[None, :] < count_[:, None])
-        j = partner[i, k]
-        snap = self.state.to_numpy()
-        d = snap["position"][i] - snap["position"][j]
-        if self.periodic.any:
-            for a in range(3):
-                if self.periodic.flags[a]:
-                    length = self.periodic.length_values[a]
-                    d[:, a] -= length * np.round(d[:, a] / length)
-        r = snap["radius"]
-        ratio = (r[i] + r[j] - np.linalg.norm(d, axis=1)) / np.minimum(r[i], r[j])
-        worst = int(np.argmax(ratio))
-        if ratio[worst] > threshold:
-            warnings.warn(f"{int((ratio > threshold).sum())} pairs of grains start overlapping by more than "
-                          f"{threshold:.0%} of the smaller radius (worst: grains {i[worst]} and {j[worst]}, "
-                          f"{ratio[worst]:.1%}); they will be pushed apart violently", stacklevel=3)
+            warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic)
 
     def _write_coefficients(self):
         for name in ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r"):

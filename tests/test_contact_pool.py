@@ -64,3 +64,23 @@ def test_periodic_axis_too_short_for_the_grid_is_refused():
     sim.add_particles([[0.001, 0, 0]])
     with pytest.raises(ValueError, match="periodic length along x"):
         sim.step(1)
+
+
+def test_parallel_runs_are_reproducible_bit_for_bit():
+    """729 grains (above the serial threshold, so the loops run on every CPU thread): loads
+    are gathered per grain in partner order without float atomics, so two runs agree exactly."""
+    from taichi_dem.backend import SERIAL_BELOW
+
+    def run():
+        mat = td.Material()
+        pos, vel, spin = lattice_cluster(9, mat.radius, spacing_factor=2.05, speed=0.3, seed=11)
+        assert len(pos) > SERIAL_BELOW
+        sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 30))
+        sim.add_particles(pos, velocity=vel, angular_velocity=spin)
+        sim.step(400)
+        assert sim.touching_pairs() > 50
+        return sim.snapshot()
+
+    a, b = run(), run()
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(a[key], b[key])

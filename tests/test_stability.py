@@ -43,6 +43,7 @@ def test_exactly_touching_grains_feel_no_force():
     assert np.all(s["velocity"] == 0) and np.all(s["force"] == 0)
 
 
+@pytest.mark.filterwarnings("ignore:1 pairs of grains start overlapping")
 def test_zero_tangential_motion_gives_a_purely_normal_force():
     mat = td.Material()
     sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50))

@@ -1,0 +1,56 @@
+"""Time to the first step of the default drum (kernel compilation), cold and warm.
+
+Cold: Taichi's offline cache points at an empty folder, so every kernel is
+compiled. Warm: the same folder again, so kernels come from the cache. Each
+figure is measured in a fresh Python process (import, build, first step).
+
+    python benchmarks/startup.py --repeats 3
+"""
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+PROBE = r"""
+import time
+t0 = time.perf_counter()
+import sys
+sys.path.insert(0, "scenes")
+import taichi_dem as td
+td.init(offline_cache_file_path=sys.argv[1])
+import rotating_drum
+a = rotating_drum.parse_args(["--quiet"])
+sim, mat, drum_index, omega, position = rotating_drum.build(a)
+sim.step(1)
+t1 = time.perf_counter()
+print(f"{t1 - t0:.3f}")
+"""
+
+
+def first_step_seconds(cache):
+    out = subprocess.run([sys.executable, "-c", PROBE, cache], capture_output=True, text=True,
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-2000:])
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--repeats", type=int, default=3)
+    a = p.parse_args(argv)
+    cold, warm = [], []
+    for _ in range(a.repeats):
+        with tempfile.TemporaryDirectory() as cache:
+            cold.append(first_step_seconds(cache))
+            warm.append(first_step_seconds(cache))
+    print(f"time to the first step of the default drum (import + build + compile + 1 step), "
+          f"median of {a.repeats}:")
+    print(f"  cold offline cache: {statistics.median(cold):.2f} s  ({', '.join(f'{x:.2f}' for x in cold)})")
+    print(f"  warm offline cache: {statistics.median(warm):.2f} s  ({', '.join(f'{x:.2f}' for x in warm)})")
+
+
+if __name__ == "__main__":
+    main()
