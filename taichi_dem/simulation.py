@@ -231,12 +231,16 @@ class Simulation:
 
     def _rebuild(self, save_old=True):
         """Rebuild the partner lists, growing the pool until every grain's list fits."""
-        needed = self.grid.build(self.state, self.pool, self.pool, save_old)
+        source = self.pool          # holds the previous lists and their history
+        needed = self.grid.build(self.state, source, source, save_old)
         while needed > self.pool.capacity:
             bigger = self.pool.grown(needed, self.effects)
-            needed = self.grid.build(self.state, bigger, self.pool, False)
-            self.pool.destroy()
+            needed = self.grid.build(self.state, bigger, source, False)
+            if self.pool is not source:
+                self.pool.destroy()
             self.pool = bigger
+        if self.pool is not source:
+            source.destroy()
         self.rebuilds += 1
 
     def _restore_contacts(self, count_, partner, xi_t, theta_r, wall_xi_t, wall_theta_r):
