@@ -43,3 +43,14 @@ def angular_momentum(snap, material):
     m = material.mass(snap["radius"])[:, None]
     inertia = material.inertia(snap["radius"])[:, None]
     return np.sum(np.cross(snap["position"], m * snap["velocity"]) + inertia * snap["angular_velocity"], axis=0)
+
+
+def fitted_acceleration(sim, samples, steps_between, grain=0, axis=0):
+    """Least-squares slope [m/s^2] of grain ``grain``'s velocity along ``axis``, sampled
+    ``samples`` times every ``steps_between`` steps (averages out contact ringing)."""
+    t, v = [], []
+    for _ in range(samples):
+        sim.step(steps_between)
+        t.append(sim.time)
+        v.append(sim.snapshot()["velocity"][grain, axis])
+    return np.polyfit(t, v, 1)[0]

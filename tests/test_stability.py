@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from helpers import kinetic_energy, touching_pairs
+from helpers import fitted_acceleration, kinetic_energy, touching_pairs
 from taichi_dem.analysis.collision import head_on
 from taichi_dem.fill import fill_drum, grains_for_fill, radii
 
@@ -204,12 +204,7 @@ def test_grain_on_a_slope_steeper_than_atan_mu_r_rolls_down_at_the_closed_form_r
     theta = math.atan(2 * td.Material().mu_r)
     sim, mat = slope(theta)
     sim.step(3000)
-    t, v = [], []
-    for _ in range(30):
-        sim.step(300)
-        t.append(sim.time)
-        v.append(sim.snapshot()["velocity"][0, 0])
-    accel = np.polyfit(t, v, 1)[0]
+    accel = fitted_acceleration(sim, 30, 300)
     assert accel == pytest.approx(5 / 7 * G * (math.sin(theta) - mat.mu_r * math.cos(theta)), rel=0.02)
 
 

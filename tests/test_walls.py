@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
+from helpers import fitted_acceleration
 
 G = 9.81
 
@@ -66,12 +67,7 @@ def test_rolling_resistance_decelerates_a_rolling_grain_at_five_sevenths_mu_r_g(
     v0 = 0.05
     sim = one_grain_on_plane(mat, fx, velocity=(v0, 0, 0), spin=(0, v0 / mat.radius, 0))
     sim.step(2000)                         # rolling spring winds up to its cap
-    t, v = [], []
-    for _ in range(40):
-        sim.step(100)
-        t.append(sim.time)
-        v.append(sim.snapshot()["velocity"][0, 0])
-    slope = np.polyfit(t, v, 1)[0]
+    slope = fitted_acceleration(sim, 40, 100)
     assert slope == pytest.approx(-5 / 7 * mat.mu_r * G, rel=2e-2)
 
 

@@ -59,9 +59,8 @@ def head_on(material: Material | None = None, effects: Effects | None = None, sp
                       velocity=[[speed / 2, 0, 0], [-speed / 2, 0, 0]])
     times, overlaps = [], []
     max_steps = int(math.ceil(4.0 * t_c / dt)) + 10
-    snap = None
     for _ in range(max_steps):
-        snap = sim.snapshot() if sim.steps else {"position": sim.snapshot()["position"]}
+        snap = sim.snapshot()
         d = 2 * r - np.linalg.norm(snap["position"][0] - snap["position"][1])
         times.append(sim.time)
         overlaps.append(d)
