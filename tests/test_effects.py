@@ -29,8 +29,10 @@ def test_sds_rolling_with_zero_coefficients_equals_no_rolling():
 def test_disabled_effects_allocate_no_history():
     sim = run(td.Material(), td.Effects(tangential=False, rolling="viscous"), steps=1)
     assert sim.pool.xi_t is None and sim.pool.theta_r is None and not sim.pool.has_history
+    assert sim._wall_set.xi_t is None
+    normal_only = run(td.Material(), td.Effects(tangential=False, rolling=None), steps=1)
+    assert normal_only.pool.partner_torque is None
     full = run(td.Material(), td.Effects(), steps=1)
-    assert sim.pool.pair_lever is None and sim._wall_set.xi_t is None
     assert full.pool.xi_t is not None and full.pool.theta_r is not None
     assert full.pool.bytes_per_grain() > sim.pool.bytes_per_grain()
 

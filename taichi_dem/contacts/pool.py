@@ -9,10 +9,11 @@ partner is ``j``, sorted, so that loads are gathered per grain without float
 atomics and in a fixed order (runs are reproducible with any thread count).
 
 Per slot and step: ``touching`` (1 while the grains overlap), the pair's force
-on i ``pair_force`` [N], and the parts of its torques: ``pair_lever`` (the
-tangential force's moment per unit lever, ``-(n x F_t)`` [N]; torque on i is
-``R_i * lever``, on j ``R_j * lever``) and ``pair_roll`` (``tau_r`` [N m], on
-i; ``-tau_r`` on j).
+on i ``pair_force`` [N] (on j: its negative) and its torque on the partner j
+``partner_torque`` [N m]: ``R_j * lever - tau_r``, where ``lever = -(n x F_t)``
+is the tangential force's moment per unit lever arm and ``tau_r`` the rolling
+torque on i. Only these six numbers per pair travel from the pair loop to the
+gather, since that traffic, not arithmetic, sets the speed.
 
 History: ``xi_t`` [m] (tangential on) and ``theta_r`` [rad] (rolling "sds"),
 kept while the grains touch, zeroed when they part, dropped when the pair
@@ -52,8 +53,8 @@ class ContactPool:
         self.partner = g.scalar(ti.i32, shape)              # partner index j, ascending
         self.touching = g.scalar(ti.i32, shape)             # 1 while the pair overlaps
         self.pair_force = g.vector(real, shape)             # force on i [N]
-        self.pair_lever = g.vector(real, shape) if self.tangential else None      # -(n x F_t) [N]
-        self.pair_roll = g.vector(real, shape) if self.rolling_torque else None   # tau_r on i [N m]
+        self.has_torque = self.tangential or self.rolling_torque
+        self.partner_torque = g.vector(real, shape) if self.has_torque else None  # torque on j [N m]
         self.xi_t = g.vector(real, shape) if self.tangential else None            # [m]
         self.theta_r = g.vector(real, shape) if self.rolling_history else None    # [rad]
         if self.has_history:
@@ -66,7 +67,7 @@ class ContactPool:
     def bytes_per_grain(self) -> int:
         """Memory [bytes] of this pool per grain."""
         width = 4 if self.real == ti.f32 else 8
-        vectors = 1 + int(self.tangential) + int(self.rolling_torque)           # loads
+        vectors = 1 + int(self.has_torque)                                      # loads
         vectors += 2 * (int(self.tangential) + int(self.rolling_history))       # history, both buffers
         ints = 3 + int(self.has_history)                                        # partner, incoming, touching, old
         return 12 + self.capacity * (4 * ints + 3 * width * vectors)

@@ -102,8 +102,8 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
             _store(pool.theta_r, fx.rolling_history, i, k, th)
             pool.touching[i, k] = 1
             pool.pair_force[i, k] = f
-            _store(pool.pair_lever, fx.tangential, i, k, lever)
-            _store(pool.pair_roll, pool.rolling_torque, i, k, roll)
+            if ti.static(pool.has_torque):
+                pool.partner_torque[i, k] = radius_j * lever - roll
             force += f
             torque += radius_i * lever + roll
         elif pool.touching[i, k]:
@@ -120,17 +120,14 @@ def incoming_loads(j, state: ti.template(), pool: ti.template(), fx: ti.template
     zero = ti.Vector.zero(state.real, 3)
     force = zero
     torque = zero
-    radius_j = state.radius[j]
     for s in range(pool.in_count[j]):
         slot = pool.incoming[j, s]
         i = slot // pool.capacity
         k = slot - i * pool.capacity
         if pool.touching[i, k]:
             force -= pool.pair_force[i, k]
-            if ti.static(fx.tangential):
-                torque += radius_j * pool.pair_lever[i, k]
-            if ti.static(pool.rolling_torque):
-                torque -= pool.pair_roll[i, k]
+            if ti.static(pool.has_torque):
+                torque += pool.partner_torque[i, k]
     return force, torque
 
 
