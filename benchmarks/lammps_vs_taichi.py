@@ -6,12 +6,15 @@
 2. Speed: the dense settled bed of benchmarks/dense_bed.py (N grains, full
    model: normal + tangential + rolling sds, floor, gravity, periodic x and y),
    same dt (t_c/50) and skin (0.2 R), in LAMMPS with 1 and 2 MPI ranks and in
-   taichi_dem with 2 threads, alternating, median of the repeats. The ratio is
-   taichi_dem / LAMMPS-2-ranks from the same run.
+   taichi_dem with 2 threads, alternating, median of the repeats. The ratios are
+   taichi_dem / LAMMPS-2-ranks and taichi_dem / the faster LAMMPS, from the same run.
+3. The bed's physics: the contacts per grain after the same number of steps
+   must agree within 1 % (a check on the rolling and friction coefficients,
+   which the collision does not exercise), else no ratio is reported.
 
 Needs Debian's ``lammps`` package (``apt-get install -y lammps``; ``lmp`` on PATH).
 
-    python benchmarks/lammps_vs_taichi.py --n 10000 --repeats 3
+    python benchmarks/lammps_vs_taichi.py --n 10000 --repeats 7
 """
 import argparse
 import os
@@ -34,8 +37,15 @@ HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "lammps")
 
 
 def model_vars(mat, dt, skin):
+    """The deck variables for Table 1's model. LAMMPS's rolling sds acts on the rolling
+    displacement R* (omega_rel x n) with a force k_roll xi, whose torque is R* n x F: its
+    k_roll [N/m] and gamma_roll [N s/m] are k_r / R*^2 and gamma_r / R*^2, with R* = R/2
+    for two equal grains and R for a grain on a wall; mu_roll = mu_r (cap mu_r |F_n| R*)."""
+    pair_r, wall_r = mat.radius / 2, mat.radius
     return {"kn": mat.k_n, "gn": mat.gamma_n, "kt": mat.k_t, "xgt": mat.gamma_t / mat.gamma_n,
-            "mu": mat.mu, "kr": mat.k_r, "gr": mat.gamma_r, "mur": mat.mu_r, "dt": dt, "skin": skin}
+            "mu": mat.mu, "kr": mat.k_r / pair_r**2, "gr": mat.gamma_r / pair_r**2,
+            "krw": mat.k_r / wall_r**2, "grw": mat.gamma_r / wall_r**2, "mur": mat.mu_r,
+            "dt": dt, "skin": skin}
 
 
 def run_lammps(deck, variables, ranks, workdir):
@@ -110,19 +120,26 @@ def main(argv=None):
         sim.step(20)
         for _ in range(args.repeats):
             for ranks in (1, 2):
-                rate, z["lammps"] = lammps_bed(data, mat, dt, skin, steps, ranks, work)
+                rate, z[ranks] = lammps_bed(data, mat, dt, skin, steps, ranks, work)
                 rates[f"lammps {ranks} rank{'s' if ranks > 1 else ''}"].append(rate)
             rate, _ = dense_bed.particle_steps_per_second(sim, steps, 1)
             rates["taichi_dem 2 threads"].append(rate)
-        z["taichi_dem"] = 2 * sim.touching_pairs() / args.n
-    print(f"\nN = {args.n}, {steps} steps a repeat, median of {args.repeats}; contacts/grain: "
-          f"LAMMPS {z['lammps']:.2f}, taichi_dem {z['taichi_dem']:.2f}\n")
+        # 3. the bed's physics: contacts per grain after the same 20 + steps steps from rest
+        fresh = dense_bed.make_sim(pos, mat, dense_bed.EFFECT_SETS["full (+ rolling sds)"], skin=skin)
+        fresh.step(20 + steps)
+        z_td = 2 * fresh.touching_pairs() / args.n
+    print(f"\nN = {args.n}, {steps} steps a repeat, median of {args.repeats}; contacts/grain after "
+          f"{20 + steps} steps: LAMMPS {z[1]:.4f} (1 rank), {z[2]:.4f} (2 ranks), taichi_dem {z_td:.4f}\n")
     print("| code | particle-steps/s | all repeats |")
     print("|---|---|---|")
     med = {k: statistics.median(v) for k, v in rates.items()}
     for k, v in rates.items():
         print(f"| {k} | {med[k]:.3e} | {', '.join(f'{x:.2e}' for x in v)} |")
-    print(f"\nratio taichi_dem / LAMMPS 2 ranks: {med['taichi_dem 2 threads'] / med['lammps 2 ranks']:.2f}")
+    if abs(z_td / z[1] - 1) > 0.01:
+        sys.exit("the codes disagree on the bed's contacts (> 1 %): the ratio is not reported")
+    best = max(med["lammps 1 rank"], med["lammps 2 ranks"])
+    print(f"\nratio taichi_dem / LAMMPS 2 ranks: {med['taichi_dem 2 threads'] / med['lammps 2 ranks']:.2f}; "
+          f"/ LAMMPS's best: {med['taichi_dem 2 threads'] / best:.2f}")
 
 
 if __name__ == "__main__":
