@@ -8,6 +8,7 @@ over repeats of (grains x steps) / wall seconds, compilation excluded.
 
     python benchmarks/dense_bed.py                      # N = 2k, 10k, 50k
     python benchmarks/dense_bed.py --n 10000 --repeats 7
+    python benchmarks/dense_bed.py --n 2000 10000 --zeroed --walls   # what each effect and wall costs
 """
 import argparse
 import dataclasses
@@ -77,11 +78,25 @@ def settled_bed(n, mat, seed=0, settle_time=0.05):
     return pos
 
 
-def make_sim(position, mat, effects, skin=None, precision="f64"):
+# What a wall costs: the full model with one and with three more planes that no grain
+# reaches: the same physics as the floor alone.
+EXTRA_WALLS = {
+    "full + 1 plane out of reach (= full)": 1,
+    "full + 3 planes out of reach (= full)": 3,
+}
+_FAR_PLANES = (((0, 0, 0.1), (0, 0, -1)),     # a ceiling 10 cm up
+               ((0, 0, -0.1), (0, 0, 1)),     # and two planes 10 and 20 cm under the floor
+               ((0, 0, -0.2), (0, 0, 1)))
+
+
+def make_sim(position, mat, effects, skin=None, precision="f64", extra_walls=0):
+    """The bed in its periodic box on its floor, with ``extra_walls`` planes out of reach."""
     side = bed_box(len(position), mat.radius)
     sim = td.Simulation(mat, effects, dt=td.dt_fraction(mat, 50), precision=precision, skin=skin,
                         periodic={"x": (0.0, side), "y": (0.0, side)})
     sim.add_wall(td.PlaneWall(point=(0, 0, 0), normal=(0, 0, 1)))
+    for point, normal in _FAR_PLANES[:extra_walls]:
+        sim.add_wall(td.PlaneWall(point=point, normal=normal))
     sim.add_particles(position)
     return sim
 
@@ -107,6 +122,8 @@ def main(argv=None):
     p.add_argument("--effects", nargs="+", default=list(EFFECT_SETS), choices=list(EFFECT_SETS))
     p.add_argument("--zeroed", action="store_true",
                    help="also run the effects compiled in with zero coefficients")
+    p.add_argument("--walls", action="store_true",
+                   help="also run the full model with 1 and 3 more planes that no grain reaches")
     p.add_argument("--threads", type=int, default=None)
     args = p.parse_args(argv)
     td.init(threads=args.threads)
@@ -118,11 +135,13 @@ def main(argv=None):
         pos = settled_bed(n, mat)
         steps = args.steps or max(50, int(2e6 / n))
         for skin in args.skin:
-            runs = [(name, EFFECT_SETS[name], mat) for name in args.effects]
+            runs = [(name, EFFECT_SETS[name], mat, 0) for name in args.effects]
             if args.zeroed:
-                runs += [(name, fx, dataclasses.replace(mat, **zero)) for name, (fx, zero) in ZEROED.items()]
-            for name, fx, material in runs:
-                sim = make_sim(pos, material, fx, skin=skin, precision=args.precision)
+                runs += [(name, fx, dataclasses.replace(mat, **zero), 0) for name, (fx, zero) in ZEROED.items()]
+            if args.walls:
+                runs += [(name, td.Effects(), mat, k) for name, k in EXTRA_WALLS.items()]
+            for name, fx, material, extra in runs:
+                sim = make_sim(pos, material, fx, skin=skin, precision=args.precision, extra_walls=extra)
                 rate, _ = particle_steps_per_second(sim, steps, args.repeats)
                 rebuilds = 1000 * (sim.rebuilds - 1) / max(sim.steps, 1)
                 z = 2 * sim.touching_pairs() / n
