@@ -8,15 +8,18 @@ skin (0.2 R; 0 = rebuild every step) where it matters, measures:
   (partly sticking, so no closed form) against a run at t_c/400 in f64;
 * packing: relative drift of the total energy (kinetic + normal springs) of an
   undamped, frictionless dense gas of 512 grains in a periodic box over 5 ms;
-* drum: dynamic angle of repose of a small periodic drum (R 15 mm, 8 mm, ~280 grains) over its
-  last 0.25 s of 0.6 s at 30 rpm, against the finest setting run (k = 100, f64).
+* drum: dynamic angle of repose of a small periodic drum (R 15 mm, 8 mm, ~280 grains) at 30 rpm,
+  sampled every 25 ms over one full turn (2 s) after 0.3 s of rotation, against the finest
+  setting run (k = 100, f64). The angle fluctuates with each avalanche, so the table gives its
+  standard error from 8 block means of the turn, and the plot 2 standard errors of the difference:
+  a difference inside its bars is not resolved.
 
 Cost: wall seconds per simulated second (and particle-steps per second), compile
 time excluded, median of 5 runs for the two-grain cases (whose cost is mostly the
 per-step kernel launch and, for the head-on case, the per-step state read that
 finds the contact's start and end). Writes renders/accuracy_cost.csv, .md and .png.
 
-    python benchmarks/accuracy_cost.py            # ~6 minutes on 2 cores
+    python benchmarks/accuracy_cost.py            # ~20 minutes on 2 cores (--no-drum: ~6)
 """
 import argparse
 import dataclasses
@@ -106,6 +109,16 @@ def packing_case(k, precision, skin):
 
 
 _drum_start = {}
+DRUM_WARMUP_S = 0.3        # rotation before averaging: the bed reaches its steady slope [s]
+DRUM_WINDOW_S = 2.0        # averaging window: one full turn at 30 rpm [s]
+DRUM_SAMPLE_S = 0.025      # angle sampled every [s]
+DRUM_BLOCKS = 8            # the window's blocks, whose means give the standard error
+
+
+def block_mean(samples, blocks=DRUM_BLOCKS):
+    """Mean of a correlated series and its standard error from ``blocks`` block means."""
+    means = np.array([b.mean() for b in np.array_split(np.asarray(samples), blocks)])
+    return float(np.mean(samples)), float(means.std(ddof=1) / math.sqrt(blocks))
 
 
 def drum_case(k, precision):
@@ -123,22 +136,25 @@ def drum_case(k, precision):
     omega = math.pi
     dt = td.contact_time(mat) / k
     sim = td.Simulation(mat, td.Effects(), dt=dt, precision=precision, periodic={"y": (-0.004, 0.004)})
-    w = sim.add_wall(dataclasses.replace(drum, angular_velocity=omega))
+    sim.add_wall(dataclasses.replace(drum, angular_velocity=omega))
     sim.add_particles(start["position"], radius=start["radius"])
     sim.step(1)
     angles = []
+    per = int(round(DRUM_SAMPLE_S / dt))
+    warmup = int(round(DRUM_WARMUP_S / DRUM_SAMPLE_S))
     t0 = time.perf_counter()
     try:
-        per = int(round(0.025 / dt))
-        for frame in range(24):
+        for frame in range(warmup + int(round(DRUM_WINDOW_S / DRUM_SAMPLE_S))):
             sim.step(per)
-            if frame >= 14:
+            if frame >= warmup:
                 s = sim.snapshot()
                 angles.append(angle_of_repose(s["position"], s["radius"], drum, omega))
     except td.NonFiniteStateError:
-        return {"angle": float("nan"), "wall_per_sim_s": float("nan"), "grain_steps_per_s": float("nan")}
+        return {"angle": float("nan"), "stderr": float("nan"), "wall_per_sim_s": float("nan"),
+                "grain_steps_per_s": float("nan")}
     wall = time.perf_counter() - t0
-    return {"angle": float(np.mean(angles)), "wall_per_sim_s": wall / (sim.steps * dt),
+    mean, stderr = block_mean(angles)
+    return {"angle": mean, "stderr": stderr, "wall_per_sim_s": wall / (sim.steps * dt),
             "grain_steps_per_s": len(start["radius"]) * sim.steps / wall}
 
 
@@ -152,7 +168,7 @@ def main(argv=None):
     rows = []
 
     def add(case, k, precision, skin, r):
-        rows.append(dict(case=case, k=k, precision=precision, skin=skin, **r))
+        rows.append(dict(case=case, k=k, precision=precision, skin=skin, **{"uncertainty": float("nan"), **r}))
         print(f"{case:>9} k={k:<4} {precision} skin={skin:<5} error {r['error']:.2e} ({r['detail']}), "
               f"{r['wall_per_sim_s']:.3g} wall s / sim s", flush=True)
 
@@ -175,10 +191,13 @@ def main(argv=None):
             for k in ks:
                 r = drum_case(k, precision)
                 err = abs(r["angle"] - ref["angle"]) if math.isfinite(r["angle"]) else float("inf")
-                add("drum", k, precision, "0.2R", dict(error=err, detail=f"angle {r['angle']:.1f} vs "
-                                                      f"{ref['angle']:.1f} deg", **{x: r[x] for x in
-                                                      ("wall_per_sim_s", "grain_steps_per_s")}))
-        add("drum", 100, "f64", "0.2R", dict(error=0.0, detail=f"reference {ref['angle']:.1f} deg",
+                noise = math.hypot(r["stderr"], ref["stderr"])       # standard error of the difference
+                add("drum", k, precision, "0.2R", dict(
+                    error=err, uncertainty=noise,
+                    detail=f"angle {r['angle']:.2f} +- {r['stderr']:.2f} vs {ref['angle']:.2f} +- "
+                           f"{ref['stderr']:.2f} deg", **{x: r[x] for x in ("wall_per_sim_s", "grain_steps_per_s")}))
+        add("drum", 100, "f64", "0.2R", dict(error=0.0, uncertainty=ref["stderr"],
+                                              detail=f"reference {ref['angle']:.2f} +- {ref['stderr']:.2f} deg",
                                               wall_per_sim_s=ref["wall_per_sim_s"],
                                               grain_steps_per_s=ref["grain_steps_per_s"]))
     write_outputs(rows, a.out)
@@ -186,13 +205,15 @@ def main(argv=None):
 
 def write_outputs(rows, out):
     os.makedirs(out, exist_ok=True)
-    cols = ("case", "k", "precision", "skin", "error", "detail", "wall_per_sim_s", "grain_steps_per_s")
+    cols = ("case", "k", "precision", "skin", "error", "uncertainty", "detail", "wall_per_sim_s",
+            "grain_steps_per_s")
     write_text(os.path.join(out, "accuracy_cost.csv"),
                "\n".join([",".join(cols)] + [",".join(str(r[c]) for c in cols) for r in rows]) + "\n")
-    md = ["| case | dt | precision | skin | error | what | wall s / simulated s | particle-steps/s |",
-          "|---|---|---|---|---|---|---|---|"]
+    md = ["| case | dt | precision | skin | error | +- (1 s.e.) | what | wall s / simulated s | particle-steps/s |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        md.append(f"| {r['case']} | t_c/{r['k']} | {r['precision']} | {r['skin']} | {r['error']:.2e} | "
+        noise = f"{r['uncertainty']:.2g}" if math.isfinite(r["uncertainty"]) else "-"
+        md.append(f"| {r['case']} | t_c/{r['k']} | {r['precision']} | {r['skin']} | {r['error']:.2e} | {noise} | "
                   f"{r['detail']} | {r['wall_per_sim_s']:.3g} | {r['grain_steps_per_s']:.3g} |")
     write_text(os.path.join(out, "accuracy_cost.md"), "\n".join(md) + "\n")
     import matplotlib
@@ -209,6 +230,9 @@ def write_outputs(rows, out):
             color = {"f64": "C0", "f32": "C1"}[r["precision"]] if r["skin"] != "0" else "C2"
             err = max(r["error"], 1e-12)
             ax.loglog(r["wall_per_sim_s"], err, marker, color=color, ms=5)
+            if math.isfinite(r["uncertainty"]):                 # the drum's noise: 2 standard errors
+                ax.errorbar(r["wall_per_sim_s"], err, yerr=[[min(2 * r["uncertainty"], 0.95 * err)],
+                                                            [2 * r["uncertainty"]]], color=color, lw=0.8)
             ax.annotate(f"/{r['k']}", (r["wall_per_sim_s"], err), fontsize=7, xytext=(3, 2),
                         textcoords="offset points")
         ax.set_title(case)
