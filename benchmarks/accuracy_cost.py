@@ -19,7 +19,7 @@ time excluded, median of 5 runs for the two-grain cases (whose cost is mostly th
 per-step kernel launch and, for the head-on case, the per-step state read that
 finds the contact's start and end). Writes renders/accuracy_cost.csv, .md and .png.
 
-    python benchmarks/accuracy_cost.py            # ~20 minutes on 2 cores (--no-drum: ~6)
+    python benchmarks/accuracy_cost.py            # ~15 minutes on 2 cores (--no-drum: ~5)
 """
 import argparse
 import dataclasses

@@ -4,7 +4,10 @@ The bed: grains of Table 1 in a box periodic in x and y, on a floor plane,
 about 20 diameters deep, settled under gravity (with temporarily strong
 damping) and cached in benchmarks/.cache/. Each effect set then runs from
 the same settled state with Table 1's coefficients: the figure is the median
-over repeats of (grains x steps) / wall seconds, compilation excluded.
+over repeats of (grains x steps) / wall seconds, compilation excluded. The
+simulations of one N are timed in turn in each round, and each row that
+repeats another's physics with an effect compiled in but idle gives the
+median of its per-round speed ratio to that row.
 
     python benchmarks/dense_bed.py                      # N = 2k, 10k, 50k
     python benchmarks/dense_bed.py --n 10000 --repeats 7
@@ -36,6 +39,12 @@ ZEROED = {
     "tangential on, mu = 0 (= normal only)": (td.Effects(tangential=True, rolling=None), {"mu": 0.0}),
     "rolling sds, k_r = gamma_r = mu_r = 0 (= + tangential)": (td.Effects(tangential=True, rolling="sds"),
                                                               {"k_r": 0.0, "gamma_r": 0.0, "mu_r": 0.0}),
+}
+SAME_AS = {   # the row whose physics each compiled-in-but-idle row repeats
+    "tangential on, mu = 0 (= normal only)": "normal only",
+    "rolling sds, k_r = gamma_r = mu_r = 0 (= + tangential)": "+ tangential",
+    "full + 1 plane out of reach (= full)": "full (+ rolling sds)",
+    "full + 3 planes out of reach (= full)": "full (+ rolling sds)",
 }
 
 
@@ -102,13 +111,33 @@ def make_sim(position, mat, effects, skin=None, precision="f64", extra_walls=0):
 
 
 def particle_steps_per_second(sim, steps, repeats):
-    sim.step(20)                                  # compile and warm up
-    rates = []
+    """Median particle-steps/s of ``sim`` over ``repeats`` runs of ``steps``, and every run's."""
+    return interleaved_rates([sim], steps, repeats)[0]
+
+
+def interleaved_rates(sims, steps, repeats):
+    """(median, rates) of particle-steps/s per simulation, timed in turn in each of ``repeats``
+    rounds, so that the machine's drift falls on all of them alike (compilation excluded)."""
+    for sim in sims:
+        sim.step(20)                              # compile and warm up
+    rates = [[] for _ in sims]
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        sim.step(steps)
-        rates.append(sim.n_particles * steps / (time.perf_counter() - t0))
-    return statistics.median(rates), rates
+        for sim, r in zip(sims, rates):
+            t0 = time.perf_counter()
+            sim.step(steps)
+            r.append(sim.n_particles * steps / (time.perf_counter() - t0))
+    return [(statistics.median(r), r) for r in rates]
+
+
+def ratio_column(names, results, same_as):
+    """Per row: the median over rounds of its rate / the rate of the row it repeats ("-" if none)."""
+    index = {name: k for k, name in enumerate(names)}
+    out = []
+    for name, (_, rates) in zip(names, results):
+        ref = index.get(same_as.get(name))
+        out.append("-" if ref is None else
+                   f"{statistics.median(a / b for a, b in zip(rates, results[ref][1])):.2f}")
+    return out
 
 
 def main(argv=None):
@@ -129,8 +158,8 @@ def main(argv=None):
     td.init(threads=args.threads)
     mat = td.Material()
     print(f"| N | effects | skin [R] | precision | contacts/grain | rebuilds/1000 steps | pool MiB | "
-          f"particle-steps/s (median of {args.repeats}) |")
-    print("|---|---|---|---|---|---|---|---|")
+          f"particle-steps/s (median of {args.repeats}) | speed / same-physics row |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for n in args.n:
         pos = settled_bed(n, mat)
         steps = args.steps or max(50, int(2e6 / n))
@@ -140,15 +169,18 @@ def main(argv=None):
                 runs += [(name, fx, dataclasses.replace(mat, **zero), 0) for name, (fx, zero) in ZEROED.items()]
             if args.walls:
                 runs += [(name, td.Effects(), mat, k) for name, k in EXTRA_WALLS.items()]
-            for name, fx, material, extra in runs:
-                sim = make_sim(pos, material, fx, skin=skin, precision=args.precision, extra_walls=extra)
-                rate, _ = particle_steps_per_second(sim, steps, args.repeats)
+            sims = [make_sim(pos, material, fx, skin=skin, precision=args.precision, extra_walls=extra)
+                    for _, fx, material, extra in runs]
+            names = [r[0] for r in runs]
+            results = interleaved_rates(sims, steps, args.repeats)
+            for name, sim, (rate, _), ratio in zip(names, sims, results, ratio_column(names, results, SAME_AS)):
                 rebuilds = 1000 * (sim.rebuilds - 1) / max(sim.steps, 1)
                 z = 2 * sim.touching_pairs() / n
                 skin_r = (sim.skin / mat.radius)
                 mib = sim.pool.bytes_per_grain() * n / 2**20
                 print(f"| {n} | {name} | {skin_r:.2f} | {args.precision} | {z:.2f} | {rebuilds:.1f} | "
-                      f"{mib:.1f} | {rate:.3e} |", flush=True)
+                      f"{mib:.1f} | {rate:.3e} | {ratio} |", flush=True)
+
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ The drum of `scenes/rotating_drum.py` (928 grains, 33 % fill, R 25 mm x 10 mm,
 end walls), settled once with the scene's recipe and cached in
 benchmarks/.cache/, then turned at 30 rpm from that state with Table 1's
 coefficients and each effect set of `dense_bed.py` (the same rows, zeroed
-ones included with --zeroed). Walls: the drum with its two flat end walls,
+ones included with --zeroed), timed in turn in each round. Walls: the drum with its two flat end walls,
 and the same grains with the end walls replaced by a periodic axis. The
 figure is the median over repeats of (grains x steps) / wall seconds,
 compilation excluded.
@@ -76,17 +76,20 @@ def main(argv=None):
     runs = [(name, fx, mat) for name, fx in dense_bed.EFFECT_SETS.items()]
     if args.zeroed:
         runs += [(name, fx, dataclasses.replace(mat, **zero)) for name, (fx, zero) in dense_bed.ZEROED.items()]
-    print(f"| walls | effects | contacts/grain | pool MiB | particle-steps/s (median of {args.repeats}) |")
-    print("|---|---|---|---|---|")
+    print(f"| walls | effects | contacts/grain | pool MiB | particle-steps/s (median of {args.repeats}) | "
+          f"speed / same-physics row |")
+    print("|---|---|---|---|---|---|")
     n = len(radius)
     for end_walls in (True, False):
         walls = "shell + end walls" if end_walls else "shell, periodic axis"
-        for name, fx, material in runs:
-            sim = make_sim(position, radius, material, fx, end_walls)
-            rate, _ = dense_bed.particle_steps_per_second(sim, args.steps, args.repeats)
+        sims = [make_sim(position, radius, material, fx, end_walls) for _, fx, material in runs]
+        names = [r[0] for r in runs]
+        results = dense_bed.interleaved_rates(sims, args.steps, args.repeats)
+        ratios = dense_bed.ratio_column(names, results, dense_bed.SAME_AS)
+        for name, sim, (rate, _), ratio in zip(names, sims, results, ratios):
             z = 2 * sim.touching_pairs() / n
             mib = sim.pool.bytes_per_grain() * n / 2**20
-            print(f"| {walls} | {name} | {z:.2f} | {mib:.2f} | {rate:.3e} |", flush=True)
+            print(f"| {walls} | {name} | {z:.2f} | {mib:.2f} | {rate:.3e} | {ratio} |", flush=True)
 
 
 if __name__ == "__main__":
