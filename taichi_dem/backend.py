@@ -11,10 +11,13 @@ import os
 
 import taichi as ti
 
-# Scenes of at most this many grains run their loops on one thread: waking the
-# CPU thread pool costs 20-100 us a loop on a 2-core machine, more than the work
-# of a few hundred grains (10 grains: 187 -> 34 us a step).
-SERIAL_BELOW = 512
+# On the CPU, scenes of at most this many grains run their loops on one thread:
+# each parallel loop costs 40-100 us to hand to the thread pool, and on the 2-core
+# machine this was written on a second thread bought nothing below ~10 000 grains
+# (serial / parallel speed: 928-grain drum 2.0, 2 000-grain bed 1.00, 10 000 1.00-1.03,
+# 50 000 0.8-1.0). With more threads than that, only tiny scenes stay serial.
+SERIAL_BELOW_FEW_THREADS = 4096     # up to 2 CPU threads
+SERIAL_BELOW_MANY_THREADS = 512     # more CPU threads (not measured: the old threshold)
 
 ARCHS = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
 
@@ -41,6 +44,15 @@ def init(arch: str | None = None, threads: int | None = None, debug: bool = Fals
         options["cpu_max_num_threads"] = int(threads)
     options.update(kwargs)
     ti.init(**options)
+
+
+def serial_below() -> int:
+    """Largest grain count whose loops run serially on the current architecture (0 off the CPU)."""
+    cfg = ti.lang.impl.current_cfg()
+    if cfg.arch not in (ti.x64, ti.arm64):
+        return 0
+    threads = cfg.cpu_max_num_threads or os.cpu_count() or 1
+    return SERIAL_BELOW_FEW_THREADS if threads <= 2 else SERIAL_BELOW_MANY_THREADS
 
 
 def ensure_initialized():

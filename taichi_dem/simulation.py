@@ -10,7 +10,7 @@ import numpy as np
 import taichi as ti
 
 from . import backend, timestep
-from .backend import SERIAL_BELOW
+from .backend import serial_below
 from ._validate import choice, count, finite_vector, points, real
 from .contacts.grid import HashGrid
 from .contacts.pool import ContactPool
@@ -218,7 +218,8 @@ class Simulation:
         self.coef[None].half_skin_sq = (0.5 * self.skin) ** 2
         self.coef[None].gravity = self.effects.gravity or (0.0, 0.0, 0.0)
         self._bad_grain[None] = n
-        self.grid = HashGrid(n, 2.0 * r_max + self.skin, self.skin, self.periodic, self.real)
+        self._serial = n <= serial_below()
+        self.grid = HashGrid(n, 2.0 * r_max + self.skin, self.skin, self.periodic, self.real, self._serial)
         self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
         self._built = True
         self._rebuild(save_old=True)
@@ -285,7 +286,7 @@ class Simulation:
     @ti.kernel
     def _advance(self, pool: ti.template()) -> ti.i32:
         # 1. pair loads, each pair once (i < j), stored in its slot; wall loads
-        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self.state.n <= SERIAL_BELOW))
+        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self._serial))
         for i in range(self.state.n):
             c = self.coef[None]
             force, torque = own_pair_loads(i, self.state, pool, self.periodic, c, self.effects)
@@ -297,7 +298,7 @@ class Simulation:
             self.state.torque[i] = torque
         # 2. gather the partners' side of each pair, then symplectic Euler:
         #    new velocities from the loads, then positions from the new velocities
-        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self.state.n <= SERIAL_BELOW))
+        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self._serial))
         for i in range(self.state.n):
             c = self.coef[None]
             f_in, t_in = incoming_loads(i, self.state, pool, self.effects)

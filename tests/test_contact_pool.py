@@ -1,4 +1,6 @@
 """The contact pool: history survives rebuilds and growth, periodic images, no overflow."""
+import math
+
 import numpy as np
 import pytest
 
@@ -67,14 +69,15 @@ def test_periodic_axis_too_short_for_the_grid_is_refused():
 
 
 def test_parallel_runs_are_reproducible_bit_for_bit():
-    """729 grains (above the serial threshold, so the loops run on every CPU thread): loads
+    """A cluster above the serial threshold, so the loops run on every CPU thread: loads
     are gathered per grain in partner order without float atomics, so two runs agree exactly."""
-    from taichi_dem.backend import SERIAL_BELOW
+    from taichi_dem.backend import serial_below
+    side = int(math.ceil((serial_below() + 1) ** (1 / 3)))
 
     def run():
         mat = td.Material()
-        pos, vel, spin = lattice_cluster(9, mat.radius, spacing_factor=2.05, speed=0.3, seed=11)
-        assert len(pos) > SERIAL_BELOW
+        pos, vel, spin = lattice_cluster(side, mat.radius, spacing_factor=2.05, speed=0.3, seed=11)
+        assert len(pos) > serial_below()
         sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 30))
         sim.add_particles(pos, velocity=vel, angular_velocity=spin)
         sim.step(400)

@@ -19,7 +19,6 @@ import math
 
 import taichi as ti
 
-from ..backend import SERIAL_BELOW
 from ..fields import FieldGroup
 
 SCAN_BLOCK = 1024  # buckets per block of the two-level prefix sum
@@ -29,8 +28,9 @@ SCAN_BLOCK = 1024  # buckets per block of the two-level prefix sum
 class HashGrid:
     """Bucket arrays of the counting sort for ``n`` grains."""
 
-    def __init__(self, n: int, cell_size: float, skin: float, periodic, real):
+    def __init__(self, n: int, cell_size: float, skin: float, periodic, real, serial: bool = False):
         self.n = n
+        self.serial = serial            # run the loops on one thread (small scenes on the CPU)
         self.real = real
         self.periodic = periodic
         self.n_buckets = max(SCAN_BLOCK, 1 << int(math.ceil(math.log2(max(2 * n, 2)))))
@@ -104,15 +104,15 @@ class HashGrid:
         self.max_needed[None] = 0
         # 1. keep the previous lists and their history
         if ti.static(save_old):
-            ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+            ti.loop_config(serialize=ti.static(self.serial))
             for i in range(self.n):
                 pool.save_lists(i)
         # 2. count grains per bucket
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for b in range(self.n_buckets):
             self.bucket_count[b] = 0
             self.cursor[b] = 0
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
             pool.in_count[i] = 0
             r = state.position[i]
@@ -123,7 +123,7 @@ class HashGrid:
             self.bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
         # 3. exclusive prefix sum of the counts: within blocks, then over block sums
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for blk in range(self.n_blocks):
             s = 0
             for t in range(SCAN_BLOCK):
@@ -131,24 +131,24 @@ class HashGrid:
                 self.bucket_start[b] = s
                 s += self.bucket_count[b]
             self.block_sum[blk] = s
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for _ in range(1):
             s = 0
             for blk in range(self.n_blocks):
                 total = self.block_sum[blk]
                 self.block_sum[blk] = s
                 s += total
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for b in range(self.n_buckets):
             self.bucket_start[b] += self.block_sum[b // SCAN_BLOCK]
         # 4. scatter grain indices into their buckets
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
             b = self.bucket[i]
             slot = ti.atomic_add(self.cursor[b], 1)
             self.sorted[self.bucket_start[b] + slot] = i
         # 5. each grain's partners j > i within reach, sorted, with their history carried over
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
             r_i = state.position[i]
             reach_i = state.radius[i] + self.skin[None]
@@ -173,14 +173,14 @@ class HashGrid:
             pool.sort_row(pool.partner, i, kept)
             pool.carry_history(i, old)
         # 6. incoming lists: the slots naming each grain as partner, sorted
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
             for k in range(pool.count[i]):
                 j = pool.partner[i, k]
                 s = ti.atomic_add(pool.in_count[j], 1)
                 if s < pool.capacity:
                     pool.incoming[j, s] = i * pool.capacity + k
-        ti.loop_config(serialize=ti.static(self.n <= SERIAL_BELOW))
+        ti.loop_config(serialize=ti.static(self.serial))
         for j in range(self.n):
             needed = pool.in_count[j]
             ti.atomic_max(self.max_needed[None], needed)
