@@ -13,9 +13,7 @@ on i ``pair_force`` [N] (on j: its negative) and its torque on the partner j
 ``partner_torque`` [N m]: ``R_j * lever - tau_r``, where ``lever = -(n x F_t)``
 is the tangential force's moment per unit lever arm and ``tau_r`` the rolling
 torque on i. Only these six numbers per pair travel from the pair loop to the
-gather. A slot whose pair does not touch holds zero loads (zeroed when the pair
-parts and when a rebuild reassigns the slot), so the gather adds every incoming
-slot without testing ``touching``.
+gather, since that traffic, not arithmetic, sets the speed.
 
 History: ``xi_t`` [m] (tangential on) and ``theta_r`` [rad] (rolling "sds"),
 kept while the grains touch, zeroed when they part, dropped when the pair
