@@ -172,7 +172,6 @@ class HashGrid:
             pool.count[i] = kept
             pool.sort_row(pool.partner, i, kept)
             pool.carry_history(i, old)
-            pool.clear_loads(i)
         # 6. incoming lists: the slots naming each grain as partner, sorted
         ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):

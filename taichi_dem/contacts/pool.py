@@ -94,14 +94,6 @@ class ContactPool:
                     self.old_theta_r[i, k] = self.theta_r[i, k]
 
     @ti.func
-    def clear_loads(self, i):
-        """Zero the stored loads of grain i's slots (after a rebuild has reassigned them)."""
-        for k in range(self.count[i]):
-            self.pair_force[i, k] = ti.Vector.zero(self.real, 3)
-            if ti.static(self.has_torque):
-                self.partner_torque[i, k] = ti.Vector.zero(self.real, 3)
-
-    @ti.func
     def sort_row(self, table: ti.template(), i, n_slots):
         """Insertion sort of ``table[i, :n_slots]``, ascending."""
         for k in range(1, n_slots):

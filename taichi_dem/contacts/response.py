@@ -107,12 +107,10 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
             force += f
             torque += radius_i * lever + roll
         elif pool.touching[i, k]:
-            # the grains have parted: the contact has ended, drop its history and loads
+            # the grains have parted: the contact has ended, drop its history
             pool.touching[i, k] = 0
             _store(pool.xi_t, fx.tangential, i, k, zero)
             _store(pool.theta_r, fx.rolling_history, i, k, zero)
-            pool.pair_force[i, k] = zero
-            _store(pool.partner_torque, pool.has_torque, i, k, zero)
     return force, torque
 
 
@@ -126,10 +124,10 @@ def incoming_loads(j, state: ti.template(), pool: ti.template(), fx: ti.template
         slot = pool.incoming[j, s]
         i = slot // pool.capacity
         k = slot - i * pool.capacity
-        # a slot whose pair does not touch holds zero loads: no branch here
-        force -= pool.pair_force[i, k]
-        if ti.static(pool.has_torque):
-            torque += pool.partner_torque[i, k]
+        if pool.touching[i, k]:
+            force -= pool.pair_force[i, k]
+            if ti.static(pool.has_torque):
+                torque += pool.partner_torque[i, k]
     return force, torque
 
 
