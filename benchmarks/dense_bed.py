@@ -182,6 +182,5 @@ def main(argv=None):
                       f"{mib:.1f} | {rate:.3e} | {ratio} |", flush=True)
 
 
-
 if __name__ == "__main__":
     main()

@@ -301,7 +301,7 @@ class Simulation:
         ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self._serial))
         for i in range(self.state.n):
             c = self.coef[None]
-            f_in, t_in = incoming_loads(i, self.state, pool, self.effects)
+            f_in, t_in = incoming_loads(i, self.state, pool)
             force = self.state.force[i] + f_in
             torque = self.state.torque[i] + t_in
             self.state.force[i] = force

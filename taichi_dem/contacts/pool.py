@@ -13,7 +13,7 @@ on i ``pair_force`` [N] (on j: its negative) and its torque on the partner j
 ``partner_torque`` [N m]: ``R_j * lever - tau_r``, where ``lever = -(n x F_t)``
 is the tangential force's moment per unit lever arm and ``tau_r`` the rolling
 torque on i. Only these six numbers per pair travel from the pair loop to the
-gather, since that traffic, not arithmetic, sets the speed.
+gather.
 
 History: ``xi_t`` [m] (tangential on) and ``theta_r`` [rad] (rolling "sds"),
 kept while the grains touch, zeroed when they part, dropped when the pair

@@ -115,7 +115,7 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
 
 
 @ti.func
-def incoming_loads(j, state: ti.template(), pool: ti.template(), fx: ti.template()):
+def incoming_loads(j, state: ti.template(), pool: ti.template()):
     """Force and torque on grain j from the pairs (i < j, j), read from their slots."""
     zero = ti.Vector.zero(state.real, 3)
     force = zero
