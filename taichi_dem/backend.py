@@ -58,6 +58,16 @@ def gpu_runtime_present() -> bool:
     return any(ctypes.util.find_library(lib) for lib in ("cuda", "vulkan", "MoltenVK", "Metal"))
 
 
+def on_cpu() -> bool:
+    """Whether Taichi runs on the CPU."""
+    return ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64)
+
+
+def cpu_threads() -> int:
+    """CPU threads Taichi may use."""
+    return ti.lang.impl.current_cfg().cpu_max_num_threads or os.cpu_count() or 1
+
+
 def serial_below() -> int:
     """Largest grain count whose loops run serially on the current architecture (0 off the CPU)."""
     cfg = ti.lang.impl.current_cfg()

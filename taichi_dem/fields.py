@@ -46,3 +46,4 @@ class FieldGroup:
         if self._tree is not None:
             self._tree.destroy()
             self._tree = None
+

@@ -9,23 +9,23 @@ branch that is never compiled and whose fields are never allocated.
 import numpy as np
 import taichi as ti
 
-from . import backend, timestep
+from . import backend, stepping, timestep
 from .backend import serial_below
 from ._validate import choice, count, finite_vector, points, real
 from .contacts.grid import HashGrid
 from .contacts.pool import ContactPool
-from .contacts.response import incoming_loads, own_pair_loads, wall_loads
 from .fields import FieldGroup
 from .material import Effects, Material
 from .periodic import Periodic, parse_periodic
 from .startup_checks import check_inside_walls, warn_initial_overlaps
 from .state import ParticleState
 from .walls import WALL_TYPES, Drum, WallSet
+from .workers import WorkerTeam, team_size
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
-_GRAINS_PER_TASK = 128   # grains per chunk handed to a CPU thread (measured: 32-512 within noise)
-_REBUILD = 1
-_NONFINITE = 2
+_COEFFICIENTS = ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r")
+_SCALARS = _COEFFICIENTS + ("dt", "half_skin_sq")
+MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -81,7 +81,7 @@ class Simulation:
             raise ValueError("contacts_per_grain must be >= 1")
         self.walls: list = []
         self._drum_speed: dict = {}
-        self._drum_angle: dict = {}
+        self._drum_turn: dict = {}     # per drum: (angle [rad], step) when its speed was last set
         self._chunks: list = []
         self._built = False
         self._resuming = False        # set by checkpoint.load: no start-up checks on a continued state
@@ -98,7 +98,7 @@ class Simulation:
         k = len(self.walls) - 1
         if isinstance(wall, Drum):
             self._drum_speed[k] = wall.angular_velocity
-            self._drum_angle[k] = 0.0
+            self._drum_turn[k] = (0.0, 0)
         return k
 
     def add_particles(self, position, velocity=None, angular_velocity=None, radius=None) -> slice:
@@ -154,9 +154,10 @@ class Simulation:
         if wall not in self._drum_speed:
             raise ValueError(f"wall must be the index of a Drum, one of {sorted(self._drum_speed)}, got {wall!r}")
         omega = real("angular_velocity", angular_velocity)
+        self._drum_turn[wall] = (self.drum_angle(wall), self.steps)
         self._drum_speed[wall] = omega
         if self._built:
-            self._wall_set.drum[self._drum_order[wall]].omega = omega
+            self._wall_set.set_omega(self._drum_order[wall], omega)
 
     def drum_speed(self, wall: int) -> float:
         """Angular velocity [rad/s] of drum ``wall``."""
@@ -164,7 +165,8 @@ class Simulation:
 
     def drum_angle(self, wall: int) -> float:
         """Angle [rad] the drum ``wall`` has turned through since the start."""
-        return self._drum_angle[wall]
+        angle, step = self._drum_turn[wall]
+        return angle + self._drum_speed[wall] * self.dt * (self.steps - step)
 
     def _require_not_built(self, what):
         if self._built:
@@ -196,28 +198,34 @@ class Simulation:
         timestep.check_dt(self.dt, self.material, self.effects, radius=r_min)
         self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
         self.real = PRECISIONS[self.precision]
+        self._on_cpu = backend.on_cpu()
+        workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
         g = self._group = FieldGroup()
         self.state = ParticleState(g, n, self.real)
         self._wall_set = WallSet(g, self.walls, n, self.real, self.effects)
         self._drum_order = {k: m for m, k in enumerate(sorted(self._drum_speed))}
         self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
         vec = ti.types.vector(3, self.real)
-        self.coef = g.struct({name: self.real for name in (
-            "k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r",
-            "dt", "half_skin_sq")} | {"gravity": vec})
         self._rebuild_flag = g.scalar(ti.i32)
         self._bad_grain = g.scalar(ti.i32)
+        self._steps_done = g.scalar(ti.i32)
+        self._team = WorkerTeam(g, workers)
         g.finalize()
+        # contact coefficients, dt [s], (skin/2)^2 [m^2], gravity [m/s^2]: a tree of their own, since
+        # on Vulkan a host write to a struct field has overwritten the next field of its tree
+        self._coef_group = FieldGroup()
+        self.coef = self._coef_group.struct({name: self.real for name in _SCALARS} | {"gravity": vec})
+        self._coef_group.finalize()
         self.state.load(pos - self.origin, vel, spin, angle, rad, self.material.density)
         self._wall_set.load(origin=self.origin)
         for k, omega in self._drum_speed.items():
-            self._wall_set.drum[self._drum_order[k]].omega = omega
+            self._wall_set.set_omega(self._drum_order[k], omega)
         self.periodic.load()
         self._write_coefficients()
-        self.coef[None].dt = self.dt
-        self.coef[None].half_skin_sq = (0.5 * self.skin) ** 2
-        self.coef[None].gravity = self.effects.gravity or (0.0, 0.0, 0.0)
         self._bad_grain[None] = n
+        for flag in (self._rebuild_flag, self._steps_done):
+            flag[None] = 0
+        self._team.reset()
         self._serial = n <= serial_below()
         self.grid = HashGrid(n, 2.0 * r_max + self.skin, self.skin, self.periodic, self.real, self._serial)
         self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
@@ -226,9 +234,18 @@ class Simulation:
         if not self._resuming:
             warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic)
 
+    @staticmethod
+    def _workers_for(n: int) -> int:
+        """CPU workers for n grains: one per thread, one for scenes too small to share."""
+        return 1 if n <= serial_below() else team_size(backend.cpu_threads())
+
     def _write_coefficients(self):
-        for name in ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r"):
-            setattr(self.coef[None], name, getattr(self.material, name))
+        dtype = np.float32 if self.real == ti.f32 else np.float64
+        values = {name: getattr(self.material, name) for name in _COEFFICIENTS}
+        values |= {"dt": self.dt, "half_skin_sq": (0.5 * self.skin) ** 2}
+        values = {k: np.array(v, dtype=dtype) for k, v in values.items()}
+        values["gravity"] = np.array(self.effects.gravity or (0.0, 0.0, 0.0), dtype=dtype)
+        self.coef.from_numpy(values)
 
     def _rebuild(self, save_old=True):
         """Rebuild the partner lists, growing the pool until every grain's list fits."""
@@ -283,64 +300,26 @@ class Simulation:
         return checkpoint.load(path)
 
     # ---------------------------------------------------------------- step
-    @ti.kernel
-    def _advance(self, pool: ti.template()) -> ti.i32:
-        # 1. pair loads, each pair once (i < j), stored in its slot; wall loads
-        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self._serial))
-        for i in range(self.state.n):
-            c = self.coef[None]
-            force, torque = own_pair_loads(i, self.state, pool, self.periodic, c, self.effects)
-            if ti.static(self._wall_set.n_surfaces > 0):
-                f_w, t_w = wall_loads(i, self.state, self._wall_set, c, self.effects)
-                force += f_w
-                torque += t_w
-            self.state.force[i] = force
-            self.state.torque[i] = torque
-        # 2. gather the partners' side of each pair, then symplectic Euler:
-        #    new velocities from the loads, then positions from the new velocities
-        ti.loop_config(block_dim=_GRAINS_PER_TASK, serialize=ti.static(self._serial))
-        for i in range(self.state.n):
-            c = self.coef[None]
-            f_in, t_in = incoming_loads(i, self.state, pool)
-            force = self.state.force[i] + f_in
-            torque = self.state.torque[i] + t_in
-            self.state.force[i] = force
-            self.state.torque[i] = torque
-            v = self.state.velocity[i] + c.dt * force * self.state.inv_mass[i]
-            if ti.static(self.effects.has_gravity):
-                v += c.dt * c.gravity
-            w = self.state.angular_velocity[i] + c.dt * torque * self.state.inv_inertia[i]
-            r = self.periodic.wrap(self.state.position[i] + c.dt * v)
-            self.state.velocity[i] = v
-            self.state.angular_velocity[i] = w
-            self.state.position[i] = r
-            self.state.angle[i] += c.dt * w
-            # 3. flags: a grain moved skin/2 since the lists were built; a non-finite self.state
-            moved = self.periodic.min_image(r - self.state.position_at_build[i])
-            if moved.norm_sqr() > c.half_skin_sq:
-                self._rebuild_flag[None] = 1
-            check = r.sum() + v.sum() + w.sum()
-            if ti.math.isnan(check) or ti.math.isinf(check):
-                ti.atomic_min(self._bad_grain[None], i)
-        result = self._rebuild_flag[None]
-        if self._bad_grain[None] < self.state.n:
-            result += 2
-        self._rebuild_flag[None] = 0
-        return result
-
     def step(self, n: int = 1):
         """Advance ``n`` time steps."""
         n = count("n", n)
         self.build()
-        for _ in range(n):
-            code = self._advance(self.pool)
-            self.steps += 1
-            if code & _NONFINITE:
+        remaining = n
+        while remaining > 0:
+            if self._on_cpu:
+                code = stepping.advance_workers(self, self.pool, min(remaining, MAX_STEPS_PER_LAUNCH))
+                if code < 0:
+                    raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
+                                       "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
+            else:
+                code = stepping.advance_one(self, self.pool)
+            done = code >> 2
+            self.steps += done
+            remaining -= done
+            if code & stepping.NONFINITE:
                 self._raise_nonfinite()
-            if code & _REBUILD:
+            if code & stepping.REBUILD:
                 self._rebuild()
-        for k in self._drum_speed:
-            self._drum_angle[k] += self._drum_speed[k] * self.dt * n
 
     def _raise_nonfinite(self):
         i = int(self._bad_grain[None])

@@ -5,13 +5,14 @@ A wall is a contact partner of infinite mass and radius (docs/model.md, "Walls")
 and the wall's velocity at ``p`` enters the relative velocity. Each wall has
 one or more *surfaces*; a grain keeps one contact history per surface.
 """
-from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import taichi as ti
 
 from ._validate import finite_vector, positive, real, unit_vector
+from .fields import FieldGroup
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +93,7 @@ class WallSet:
 
     def __init__(self, group, walls, n_particles, real, effects):
         vec = ti.types.vector(3, real)
+        self._dtype = np.float32 if real == ti.f32 else np.float64
         self.walls = tuple(walls)
         self.planes = [w for w in walls if isinstance(w, PlaneWall)]
         self.drums = [w for w in walls if isinstance(w, Drum)]
@@ -105,9 +107,14 @@ class WallSet:
             slot += d.n_surfaces
         self.n_surfaces = slot
         self.drum_end_walls = tuple(d.end_walls for d in self.drums)
-        self.plane = group.struct({"point": vec, "normal": vec}, (self.n_planes,)) if self.planes else None
-        self.drum = group.struct({"center": vec, "axis": vec, "radius": real, "half_length": real,
-                                  "omega": real}, (self.n_drums,)) if self.drums else None
+        # the wall parameters live in a tree of their own: on Vulkan a host write to a struct
+        # field has overwritten the next field of its tree (here: the contact histories)
+        self._params = FieldGroup() if self.planes or self.drums else None
+        self.plane = self._params.struct({"point": vec, "normal": vec}, (self.n_planes,)) if self.planes else None
+        self.drum = self._params.struct({"center": vec, "axis": vec, "radius": real, "half_length": real,
+                                         "omega": real}, (self.n_drums,)) if self.drums else None
+        if self.planes or self.drums:
+            self._params.finalize()
         shape = (n_particles, self.n_surfaces)
         has = self.n_surfaces > 0
         self.xi_t = group.vector(real, shape) if has and effects.tangential else None
@@ -115,17 +122,26 @@ class WallSet:
 
     def load(self, origin=(0.0, 0.0, 0.0)):
         """Write the wall parameters into the fields (after the group is finalised),
-        positions relative to the simulation's ``origin``."""
-        o = tuple(float(c) for c in origin)
-        for k, w in enumerate(self.planes):
-            self.plane[k].point = tuple(p - q for p, q in zip(w.point, o))
-            self.plane[k].normal = w.normal
-        for k, d in enumerate(self.drums):
-            self.drum[k].center = tuple(p - q for p, q in zip(d.center, o))
-            self.drum[k].axis = d.axis
-            self.drum[k].radius = d.radius
-            self.drum[k].half_length = 0.5 * d.length
-            self.drum[k].omega = d.angular_velocity
+        positions relative to the simulation's ``origin``. Whole fields are copied from
+        numpy."""
+        o = np.array(origin, dtype=np.float64)
+        dtype = self._dtype
+        if self.planes:
+            self.plane.from_numpy({"point": (np.array([w.point for w in self.planes]) - o).astype(dtype),
+                                   "normal": np.array([w.normal for w in self.planes], dtype=dtype)})
+        if self.drums:
+            self.drum.from_numpy({
+                "center": (np.array([d.center for d in self.drums]) - o).astype(dtype),
+                "axis": np.array([d.axis for d in self.drums], dtype=dtype),
+                "radius": np.array([d.radius for d in self.drums], dtype=dtype),
+                "half_length": np.array([0.5 * d.length for d in self.drums], dtype=dtype),
+                "omega": np.array([d.angular_velocity for d in self.drums], dtype=dtype)})
+
+    def set_omega(self, k: int, omega: float):
+        """Angular velocity [rad/s] of drum k."""
+        values = self.drum.to_numpy()
+        values["omega"][k] = omega
+        self.drum.from_numpy(values)
 
 
 @ti.func

@@ -114,12 +114,14 @@ def test_incoming_lists_are_the_inverse_of_the_partner_lists():
 
 
 def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
-    """Small scenes run their loops on one thread on the CPU (backend.serial_below); the GPU
-    runs every loop in parallel. The same scene with the serial path switched off must give
-    the serial trajectory to the bit (the rebuild's atomics only fill lists that are sorted
-    afterwards; loads are gathered in partner order), so a race in the parallel path shows
-    on the CPU too. 343 grains: several chunks of 128 grains per loop on two or more threads."""
+    """Small scenes step on one CPU worker (backend.serial_below); larger ones split the
+    grains between workers that meet at a barrier (taichi_dem.workers), and the rebuild runs
+    parallel loops. The same scene with the serial threshold at 0 must give the one-worker
+    trajectory to the bit (each grain's arithmetic is the same; the rebuild's atomics only
+    fill lists that are sorted afterwards; loads are gathered in partner order), so a race
+    between the workers, or a barrier that lets one run ahead, shows here."""
     import taichi_dem.simulation as simulation
+    from taichi_dem import backend
 
     def run(effects):
         mat = td.Material()
@@ -134,6 +136,8 @@ def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
     monkeypatch.setattr(simulation, "serial_below", lambda: 0)
     parallel, b = run(effects)
     assert not parallel._serial and parallel.pool.capacity > 2 and parallel.rebuilds > 2
+    assert serial._team.workers == 1
+    assert parallel._team.workers == (backend.cpu_threads() if backend.on_cpu() else 1)
     assert serial.rebuilds == parallel.rebuilds and serial.touching_pairs() == parallel.touching_pairs() > 50
     for key in ("position", "velocity", "angular_velocity", "force", "torque"):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)

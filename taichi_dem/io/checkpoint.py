@@ -37,7 +37,8 @@ def save(sim, path: str):
         "skin": sim.skin_request, "capacity": sim.pool.capacity, "origin": sim.origin.tolist(),
         "walls": [_wall_dict(w) for w in sim.walls],
         "drum_speed": {str(k): v for k, v in sim._drum_speed.items()},
-        "drum_angle": {str(k): v for k, v in sim._drum_angle.items()},
+        "drum_angle": {str(k): sim.drum_angle(k) for k in sim._drum_turn},
+        "drum_turn": {str(k): list(v) for k, v in sim._drum_turn.items()},
         "steps": sim.steps, "rebuilds": sim.rebuilds,
     }
     arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in _STATE}
@@ -88,5 +89,6 @@ def load(path: str):
                           data.get("pool_theta_r"), data.get("wall_xi_t"), data.get("wall_theta_r"))
     sim.steps = cfg["steps"]
     sim.rebuilds = cfg["rebuilds"]
-    sim._drum_angle = {int(k): v for k, v in cfg["drum_angle"].items()}
+    turns = cfg.get("drum_turn") or {k: (v, cfg["steps"]) for k, v in cfg["drum_angle"].items()}
+    sim._drum_turn = {int(k): (float(a), int(s)) for k, (a, s) in turns.items()}
     return sim

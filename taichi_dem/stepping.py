@@ -1,0 +1,128 @@
+"""The time step: loads, then symplectic Euler, as kernels that run many steps per launch.
+
+One step has two phases over the grains:
+
+1. ``grain_loads(i)``: grain i's pairs (i, j > i), each evaluated once and
+   stored in its slot, plus the walls' loads on i;
+2. ``gather_and_update(i)``: the partners' side of i's pairs read back from
+   their slots, new velocities from the loads, new positions from the new
+   velocities; then the flags: a grain moved ``skin / 2`` since the lists were
+   built (rebuild), or a non-finite state (the lowest such grain is kept).
+
+Two drivers run the phases, with the same arithmetic per grain (so the same
+bits):
+
+* :func:`advance_workers` (CPU): one launch runs up to ``max_steps`` steps
+  with a team of workers (:mod:`taichi_dem.workers`) and stops after the
+  first step that raised a flag;
+* :func:`advance_one` (GPU, Vulkan, Metal): one launch per step, two parallel
+  loops, the flags read back after each. (Queuing many launches and reading
+  the flags once per batch gave lavapipe trajectories that left the CPU's
+  after ~5000 steps; until that is understood the GPU path syncs per step.)
+
+Both return ``steps_done * 4 + flags`` (``REBUILD = 1``, ``NONFINITE = 2``;
+-1: the workers' barrier gave up).
+"""
+import taichi as ti
+
+from .contacts.response import incoming_loads, own_pair_loads, wall_loads
+from .workers import STRIDE
+
+REBUILD = 1
+NONFINITE = 2
+
+
+@ti.func
+def grain_loads(sim: ti.template(), pool: ti.template(), i):
+    """Phase 1 for grain i: its own pairs' loads (stored per slot) and the walls'."""
+    c = sim.coef[None]
+    force, torque = own_pair_loads(i, sim.state, pool, sim.periodic, c, sim.effects)
+    if ti.static(sim._wall_set.n_surfaces > 0):
+        f_w, t_w = wall_loads(i, sim.state, sim._wall_set, c, sim.effects)
+        force += f_w
+        torque += t_w
+    sim.state.force[i] = force
+    sim.state.torque[i] = torque
+
+
+@ti.func
+def gather_and_update(sim: ti.template(), pool: ti.template(), i):
+    """Phase 2 for grain i: the partners' loads, symplectic Euler, the flags."""
+    state = sim.state
+    c = sim.coef[None]
+    f_in, t_in = incoming_loads(i, state, pool)
+    force = state.force[i] + f_in
+    torque = state.torque[i] + t_in
+    state.force[i] = force
+    state.torque[i] = torque
+    # velocities from the loads, then positions from the new velocities
+    v = state.velocity[i] + c.dt * force * state.inv_mass[i]
+    if ti.static(sim.effects.has_gravity):
+        v += c.dt * c.gravity
+    w = state.angular_velocity[i] + c.dt * torque * state.inv_inertia[i]
+    r = sim.periodic.wrap(state.position[i] + c.dt * v)
+    state.velocity[i] = v
+    state.angular_velocity[i] = w
+    state.position[i] = r
+    state.angle[i] += c.dt * w
+    # flags: moved skin/2 since the lists were built; a non-finite state
+    moved = sim.periodic.min_image(r - state.position_at_build[i])
+    if moved.norm_sqr() > c.half_skin_sq:
+        sim._rebuild_flag[None] = 1
+    check = r.sum() + v.sum() + w.sum()
+    if ti.math.isnan(check) or ti.math.isinf(check):
+        ti.atomic_min(sim._bad_grain[None], i)
+
+
+@ti.func
+def _flags(sim: ti.template()):
+    code = sim._rebuild_flag[None]
+    if sim._bad_grain[None] < sim.state.n:
+        code |= NONFINITE
+    return code
+
+
+@ti.kernel
+def advance_workers(sim: ti.template(), pool: ti.template(), max_steps: ti.i32) -> ti.i32:
+    """Up to ``max_steps`` steps on the CPU; stops after a step that raised a flag."""
+    team = sim._team
+    team.arrived[None] = 0
+    for t in range(team.workers * STRIDE):
+        if t % STRIDE == 0:
+            lo, hi = team.span(t // STRIDE, sim.state.n)
+            done = 0
+            generation = 0
+            running = 1
+            while running:
+                for i in range(lo, hi):
+                    grain_loads(sim, pool, i)
+                generation += 1
+                team.barrier(generation)
+                for i in range(lo, hi):
+                    gather_and_update(sim, pool, i)
+                generation += 1
+                team.barrier(generation)
+                done += 1
+                # every worker reads the same flags: they were set before the barrier and
+                # are next written after the following one
+                if _flags(sim) != 0 or done >= max_steps or team.failed[None] != 0:
+                    running = 0
+            if t == 0:
+                sim._steps_done[None] = done
+    result = sim._steps_done[None] * 4 + _flags(sim)
+    if team.failed[None] != 0:
+        result = -1
+    sim._rebuild_flag[None] = 0
+    return result
+
+
+@ti.kernel
+def advance_one(sim: ti.template(), pool: ti.template()) -> ti.i32:
+    """One step as two parallel loops (GPU, Vulkan, Metal); returns ``flags`` and resets them."""
+    for i in range(sim.state.n):
+        grain_loads(sim, pool, i)
+    for i in range(sim.state.n):
+        gather_and_update(sim, pool, i)
+    result = 4 + _flags(sim)
+    sim._rebuild_flag[None] = 0
+    return result
