@@ -3,7 +3,7 @@
     taichi-dem drum [options]        the default rotating drum -> renders/rotating_drum/
     taichi-dem collision [options]   head-on and oblique impacts against their closed forms
     taichi-dem study [options]       what accuracy costs in time -> renders/accuracy_cost.*
-    taichi-dem bench NAME [options]  benchmarks: bed, drum, lammps, startup
+    taichi-dem bench NAME [options]  benchmarks: bed, drum, lammps, startup, profile
     taichi-dem info                  version, Taichi arch, renderer, threads
 
 A scene's options are the fields of its options dataclass (``taichi_dem.scenes.drum.DrumOptions``
@@ -29,6 +29,7 @@ BENCHMARKS = {   # bench NAME: (module under taichi_dem.bench, one-line help)
     "drum": ("drum_effects", "particle-steps/s of the default drum, per effect set and wall set"),
     "lammps": ("lammps_vs_taichi", "side by side with LAMMPS's pair_style granular (needs lmp)"),
     "startup": ("startup", "time to the first step, cold and warm kernel cache"),
+    "profile": ("profile", "each phase of a step timed alone, bed and drum"),
 }
 
 

@@ -39,7 +39,7 @@ def test_help_from_a_fresh_process_lists_every_command():
 
 
 @pytest.mark.parametrize("argv", [["drum"], ["collision"], ["study"], ["bench"], ["bench", "bed"],
-                                  ["bench", "drum"], ["bench", "lammps"], ["bench", "startup"], ["info"]])
+                                  ["bench", "drum"], ["bench", "lammps"], ["bench", "startup"], ["bench", "profile"], ["info"]])
 def test_every_subcommand_has_help(argv, capsys):
     code, out, _ = exit_code(argv + ["--help"], capsys)
     assert code == 0 and out.startswith("usage: taichi-dem " + " ".join(argv))

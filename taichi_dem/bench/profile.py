@@ -1,0 +1,96 @@
+"""Where a step's time goes: each phase timed on its own, for the bed and the default drum.
+
+Phases, each as a kernel of its own over the same fields the step uses:
+pair + wall loads (phase 1 of a step), gather + update (phase 2), the
+rebuild, an empty kernel launch, and one empty parallel loop handed to
+Taichi's thread pool. Then the step as it runs (``Simulation.step``), with
+its rebuilds per 1000 steps. Medians of ``--repeats`` rounds.
+
+    taichi-dem bench profile --threads 1
+    taichi-dem bench profile --threads 2
+"""
+import statistics
+import time
+
+import taichi as ti
+
+import taichi_dem as td
+from taichi_dem import stepping
+
+from . import dense_bed, drum_effects, positive_int
+
+
+def _scenes(mat, n_bed):
+    pos = dense_bed.settled_bed(n_bed, mat)
+    yield f"bed {n_bed}", dense_bed.make_sim(pos, mat, dense_bed.EFFECT_SETS["full (+ rolling sds)"])
+    p, r = drum_effects.settled_drum()
+    yield f"drum {len(p)}", drum_effects.make_sim(p, r, mat, td.Effects(), True)
+
+
+def _per_call_us(fn, calls, repeats):
+    fn()
+    ti.sync()
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        ti.sync()
+        out.append((time.perf_counter() - t0) / calls * 1e6)
+    return statistics.median(out)
+
+
+def add_arguments(p):
+    p.add_argument("--n", type=positive_int, default=10000, help="grains in the bed")
+    p.add_argument("--repeats", type=positive_int, default=5)
+    p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all)")
+
+
+def run(args):
+    td.init(threads=args.threads)
+    mat = td.Material()
+    flag = ti.field(ti.i32, ())
+
+    @ti.kernel
+    def empty():
+        pass
+
+    @ti.kernel
+    def one_parallel_loop():
+        for _ in range(1024):          # two of Taichi's 512-iteration CPU chunks
+            flag[None] = 0
+
+    print(f"threads: {args.threads or 'all'}; median of {args.repeats} rounds; times per call [us]\n")
+    print("| scene | workers | pair + wall loads | gather + update | rebuild | step (as run) | "
+          "rebuilds / 1000 steps | particle-steps/s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, sim in _scenes(mat, args.n):
+        sim.step(200)
+
+        @ti.kernel
+        def loads(s: ti.template(), pool: ti.template()):
+            for i in range(s.state.n):
+                stepping.grain_loads(s, pool, i)
+
+        @ti.kernel
+        def update(s: ti.template(), pool: ti.template()):
+            for i in range(s.state.n):
+                stepping.gather_and_update(s, pool, i)
+
+        n = sim.n_particles
+        calls = max(20, int(2e5 / n))
+        snap = sim.state.to_numpy()       # the phase kernels move the grains: put them back after
+        t_loads = _per_call_us(lambda: loads(sim, sim.pool), calls, args.repeats)
+        t_update = _per_call_us(lambda: update(sim, sim.pool), calls, args.repeats)
+        t_rebuild = _per_call_us(lambda: sim.grid.build(sim.state, sim.pool, sim.pool, True), 5, args.repeats)
+        for key in ("position", "velocity", "angular_velocity"):
+            getattr(sim.state, key).from_numpy(snap[key].astype(getattr(sim.state, key).to_numpy().dtype))
+        sim._rebuild()
+        steps = max(200, int(3e6 / n))
+        r0, s0 = sim.rebuilds, sim.steps
+        t_step = _per_call_us(lambda: sim.step(steps), 1, args.repeats) / steps
+        rebuilds = 1000 * (sim.rebuilds - r0) / (sim.steps - s0)
+        print(f"| {name} | {sim._team.workers} | {t_loads:.0f} | {t_update:.0f} | {t_rebuild:.0f} | "
+              f"{t_step:.0f} | {rebuilds:.1f} | {n / t_step * 1e6:.3e} |", flush=True)
+    print(f"\nempty kernel launch: {_per_call_us(empty, 2000, args.repeats):.1f} us; one parallel loop "
+          f"handed to Taichi's thread pool: {_per_call_us(one_parallel_loop, 2000, args.repeats):.1f} us")
