@@ -13,6 +13,19 @@ from ._validate import finite_vector, non_negative, positive
 
 #: Rolling-resistance models a scene may pick (docs/model.md, "Rolling resistance").
 ROLLING_MODELS = ("sds", "viscous", None)
+#: Twisting-resistance models (docs/model.md, "Twisting resistance"); off by default.
+TWISTING_MODELS = ("sds", None)
+
+# Twisting defaults: Marshall's relations k_tw = k_t a^2 / 2, gamma_tw = gamma_t a^2 / 2,
+# mu_tw = 2 mu a / 3 (J. Comput. Phys. 228, 1541, 2009; LAMMPS's "twisting marshall") for
+# Table 1's k_t, gamma_t, mu at a contact radius a = R / 100 = 1e-5 m, the contact radius
+# sqrt(R* delta_n) of a Table 1 grain carrying the weight of ~20 grains.
+_A_TWIST = 1.0e-5
+
+
+#: The contact coefficients: what a wall's own material contributes, what the kernels read.
+CONTACT_COEFFICIENTS = ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r",
+                        "k_tw", "gamma_tw", "mu_tw")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,9 +44,16 @@ class Material:
         k_r: rolling spring stiffness [N m rad^-1] (rolling="sds").
         gamma_r: rolling dashpot coefficient [N m s rad^-1] (rolling="sds").
         mu_r: rolling friction coefficient [-] (rolling="sds").
+        k_tw: twisting spring stiffness [N m rad^-1] (twisting="sds").
+        gamma_tw: twisting dashpot coefficient [N m s rad^-1] (twisting="sds").
+        mu_tw: twisting friction length [m]: the twisting torque is capped at
+            ``mu_tw |F_n|`` (twisting="sds").
 
     Zero is allowed for every coefficient except density, radius and k_n: it
-    switches that term off.
+    switches that term off. The twisting defaults are not Table 1's (the
+    abstract has no twisting law): see docs/model.md, "Twisting resistance".
+    A wall given its own material (``PlaneWall(material=...)``) uses its
+    contact coefficients only, never its density or radius.
     """
 
     density: float = 2.50e3
@@ -47,11 +67,14 @@ class Material:
     k_r: float = 1.00e-6
     gamma_r: float = 1.00e-8
     mu_r: float = 5.00e-2
+    k_tw: float = 0.5 * 6.00e3 * _A_TWIST**2           # 3.0e-7
+    gamma_tw: float = 0.5 * 1.00e-3 * _A_TWIST**2      # 5.0e-14
+    mu_tw: float = 2.0 / 3.0 * 0.5 * _A_TWIST          # 3.33e-6
 
     def __post_init__(self):
         for name in ("density", "radius", "k_n"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
-        for name in ("gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r"):
+        for name in CONTACT_COEFFICIENTS[1:]:
             object.__setattr__(self, name, non_negative(name, getattr(self, name)))
 
     def mass(self, radius: float | None = None) -> float:
@@ -79,12 +102,16 @@ class Effects:
         limit_damping: clamp the normal force at zero so that the dashpot never
             pulls grains together (docs/model.md, eq. 1). ``False`` keeps the
             literal eq. (1).
+        twisting: ``"sds"`` (spring-dashpot-slider about the contact normal,
+            with a ``theta_tw`` history) or ``None`` (the default: the abstract
+            has no twisting law).
     """
 
     tangential: bool = True
     rolling: str | None = "sds"
     gravity: tuple | None = (0.0, 0.0, -9.81)
     limit_damping: bool = True
+    twisting: str | None = None
 
     def __post_init__(self):
         if not isinstance(self.tangential, bool):
@@ -94,6 +121,9 @@ class Effects:
         if self.rolling not in ROLLING_MODELS:
             raise ValueError(
                 f"rolling must be one of {ROLLING_MODELS}, got {self.rolling!r}")
+        if self.twisting not in TWISTING_MODELS:
+            raise ValueError(
+                f"twisting must be one of {TWISTING_MODELS}, got {self.twisting!r}")
         if self.gravity is not None:
             object.__setattr__(self, "gravity", finite_vector("gravity", self.gravity))
 
@@ -106,6 +136,11 @@ class Effects:
     def rolling_viscous(self) -> bool:
         """True for the viscous rolling model (no history)."""
         return self.rolling == "viscous"
+
+    @property
+    def twisting_history(self) -> bool:
+        """True when contacts carry a twisting-spring history ``theta_tw``."""
+        return self.twisting == "sds"
 
     @property
     def has_gravity(self) -> bool:

@@ -15,7 +15,7 @@ from ._validate import choice, count, finite_vector, points, real
 from .contacts.grid import HashGrid
 from .contacts.pool import ContactPool
 from .fields import FieldGroup
-from .material import Effects, Material
+from .material import CONTACT_COEFFICIENTS, Effects, Material
 from .periodic import Periodic, parse_periodic
 from .startup_checks import check_inside_walls, warn_initial_overlaps
 from .state import ParticleState
@@ -23,9 +23,20 @@ from .walls import WALL_TYPES, Drum, WallSet
 from .workers import WorkerTeam, team_size
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
-_COEFFICIENTS = ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r")
-_SCALARS = _COEFFICIENTS + ("dt", "half_skin_sq")
+_SCALARS = CONTACT_COEFFICIENTS + ("dt", "half_skin_sq")
 MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
+
+
+def _check_wall_material(wall_material, grains):
+    """A wall's material lends its contact coefficients only: refuse one whose density or
+    radius were set to values of their own, since they would silently do nothing."""
+    for name in ("density", "radius"):
+        value = getattr(wall_material, name)
+        if value not in (getattr(grains, name), getattr(Material, name)):
+            raise ValueError(
+                f"wall material: {name} = {value!r} does not apply to a wall (a wall's material "
+                f"gives only its contact coefficients {', '.join(CONTACT_COEFFICIENTS)}); leave "
+                f"{name} at the grains' value {getattr(grains, name)!r}")
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -94,6 +105,10 @@ class Simulation:
         if not isinstance(wall, WALL_TYPES):
             raise TypeError(f"wall must be a PlaneWall or Drum, got {type(wall).__name__}")
         self._require_not_built("add_wall")
+        own = [m for m in wall.surface_materials if m is not None]
+        for m in own:
+            _check_wall_material(m, self.material)
+        timestep.check_dt(self.dt, self.material, self.effects, walls=own)
         self.walls.append(wall)
         k = len(self.walls) - 1
         if isinstance(wall, Drum):
@@ -144,7 +159,7 @@ class Simulation:
             if getattr(material, name) != getattr(self.material, name):
                 raise ValueError(f"set_material cannot change {name} (it fixed the grain masses)")
         r_min = min(float(c[4].min()) for c in self._chunks) if self._chunks else None
-        timestep.check_dt(self.dt, material, self.effects, radius=r_min)
+        timestep.check_dt(self.dt, material, self.effects, radius=r_min, walls=self._wall_materials())
         self.material = material
         if self._built:
             self._write_coefficients()
@@ -167,6 +182,10 @@ class Simulation:
         """Angle [rad] the drum ``wall`` has turned through since the start."""
         angle, step = self._drum_turn[wall]
         return angle + self._drum_speed[wall] * self.dt * (self.steps - step)
+
+    def _wall_materials(self) -> list:
+        """The walls' own materials (of the surfaces that have one)."""
+        return [m for w in self.walls for m in w.surface_materials if m is not None]
 
     def _require_not_built(self, what):
         if self._built:
@@ -195,14 +214,18 @@ class Simulation:
         if not self._resuming:
             check_inside_walls(self.walls, pos, rad)
         self.origin = np.asarray(self.origin_request if self.origin_request is not None else pos.mean(axis=0))
-        timestep.check_dt(self.dt, self.material, self.effects, radius=r_min)
+        timestep.check_dt(self.dt, self.material, self.effects, radius=r_min, walls=self._wall_materials())
         self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
         self.real = PRECISIONS[self.precision]
         self._on_cpu = backend.on_cpu()
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
         g = self._group = FieldGroup()
         self.state = ParticleState(g, n, self.real)
-        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects)
+        # coefficient rows: 0 the grains', then one per distinct wall material
+        self._coef_materials = [self.material]
+        own = []
+        rows = [tuple(self._coef_row(m, own) for m in w.surface_materials) for w in self.walls]
+        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, rows)
         self._drum_order = {k: m for m, k in enumerate(sorted(self._drum_speed))}
         self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
         vec = ti.types.vector(3, self.real)
@@ -214,7 +237,8 @@ class Simulation:
         # contact coefficients, dt [s], (skin/2)^2 [m^2], gravity [m/s^2]: a tree of their own, since
         # on Vulkan a host write to a struct field has overwritten the next field of its tree
         self._coef_group = FieldGroup()
-        self.coef = self._coef_group.struct({name: self.real for name in _SCALARS} | {"gravity": vec})
+        self.coef = self._coef_group.struct({name: self.real for name in _SCALARS} | {"gravity": vec},
+                                            (len(self._coef_materials),))
         self._coef_group.finalize()
         self.state.load(pos - self.origin, vel, spin, angle, rad, self.material.density)
         self._wall_set.load(origin=self.origin)
@@ -234,17 +258,30 @@ class Simulation:
         if not self._resuming:
             warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic)
 
+    def _coef_row(self, material, own: list) -> int:
+        """Row of ``material`` in the coefficient field (0: None, the grains'), adding it."""
+        if material is None:
+            return 0
+        if material not in own:
+            own.append(material)
+            self._coef_materials.append(material)
+        return 1 + own.index(material)
+
     @staticmethod
     def _workers_for(n: int) -> int:
         """CPU workers for n grains: one per thread, one for scenes too small to share."""
         return 1 if n <= serial_below() else team_size(backend.cpu_threads())
 
     def _write_coefficients(self):
+        """Row 0: the grains' coefficients; row m > 0: a wall's own material's. Every row
+        also carries dt, (skin/2)^2 and gravity (only row 0's are read)."""
         dtype = np.float32 if self.real == ti.f32 else np.float64
-        values = {name: getattr(self.material, name) for name in _COEFFICIENTS}
-        values |= {"dt": self.dt, "half_skin_sq": (0.5 * self.skin) ** 2}
+        materials = [self.material] + self._coef_materials[1:]
+        values = {name: [getattr(m, name) for m in materials] for name in CONTACT_COEFFICIENTS}
+        rows = len(materials)
+        values |= {"dt": [self.dt] * rows, "half_skin_sq": [(0.5 * self.skin) ** 2] * rows}
         values = {k: np.array(v, dtype=dtype) for k, v in values.items()}
-        values["gravity"] = np.array(self.effects.gravity or (0.0, 0.0, 0.0), dtype=dtype)
+        values["gravity"] = np.tile(np.array(self.effects.gravity or (0.0, 0.0, 0.0), dtype=dtype), (rows, 1))
         self.coef.from_numpy(values)
 
     def _rebuild(self, save_old=True):
@@ -261,9 +298,10 @@ class Simulation:
             source.destroy()
         self.rebuilds += 1
 
-    def _restore_contacts(self, count_, partner, xi_t, theta_r, wall_xi_t, wall_theta_r):
+    def _restore_contacts(self, count_, partner, history: dict, wall_history: dict):
         """Put saved contact lists into the pool's "previous build" buffers and rebuild
-        from the current positions, carrying their history (used by checkpoints)."""
+        from the current positions, carrying their history (used by checkpoints).
+        ``history`` / ``wall_history``: arrays by name (``xi_t``, ``theta_r``, ``theta_tw``)."""
         pool = self.pool
         k = partner.shape[1]
         if k > pool.capacity:
@@ -277,14 +315,10 @@ class Simulation:
                 return out
             pool.old_count.from_numpy(count_)
             pool.old_partner.from_numpy(padded(partner))
-            if pool.tangential:
-                pool.old_xi_t.from_numpy(padded(xi_t))
-            if pool.rolling_history:
-                pool.old_theta_r.from_numpy(padded(theta_r))
-        if wall_xi_t is not None:
-            self._wall_set.xi_t.from_numpy(wall_xi_t)
-        if wall_theta_r is not None:
-            self._wall_set.theta_r.from_numpy(wall_theta_r)
+            for name, values in history.items():
+                getattr(pool, f"old_{name}").from_numpy(padded(values))
+        for name, values in wall_history.items():
+            getattr(self._wall_set, name).from_numpy(values)
         self._rebuild(save_old=False)
 
     def save(self, path: str):

@@ -35,10 +35,10 @@ NONFINITE = 2
 @ti.func
 def grain_loads(sim: ti.template(), pool: ti.template(), i):
     """Phase 1 for grain i: its own pairs' loads (stored per slot) and the walls'."""
-    c = sim.coef[None]
+    c = sim.coef[0]
     force, torque = own_pair_loads(i, sim.state, pool, sim.periodic, c, sim.effects)
     if ti.static(sim._wall_set.n_surfaces > 0):
-        f_w, t_w = wall_loads(i, sim.state, sim._wall_set, c, sim.effects)
+        f_w, t_w = wall_loads(i, sim.state, sim._wall_set, sim.coef, sim.effects)
         force += f_w
         torque += t_w
     sim.state.force[i] = force
@@ -49,7 +49,7 @@ def grain_loads(sim: ti.template(), pool: ti.template(), i):
 def gather_and_update(sim: ti.template(), pool: ti.template(), i):
     """Phase 2 for grain i: the partners' loads, symplectic Euler, the flags."""
     state = sim.state
-    c = sim.coef[None]
+    c = sim.coef[0]
     f_in, t_in = incoming_loads(i, state, pool)
     force = state.force[i] + f_in
     torque = state.torque[i] + t_in

@@ -18,10 +18,13 @@ smallest grains (the stiffest pair):
 * tangential, coupled to rotation: ``w^2 = k_t (1/m_i + 1/m_j + R_i^2/I_i +
   R_j^2/I_j)``, ``c = gamma_t (same sum)``, about 1.45 omega_0 for Table 1;
 * rolling spring: ``w^2 = k_r (1/I_i + 1/I_j)``, ``c = gamma_r (1/I_i + 1/I_j)``;
-* viscous rolling: ``c = eta_r (1/I_i + 1/I_j)`` (first-order decay, ``h c < 2``).
+* viscous rolling: ``c = eta_r (1/I_i + 1/I_j)`` (first-order decay, ``h c < 2``);
+* twisting spring: ``w^2 = k_tw (1/I_i + 1/I_j)``, ``c = gamma_tw (1/I_i + 1/I_j)``.
 
-A grain wall contact has an infinite partner mass, so its modes are softer
-than the pair's and never set the bound. A grain with many contacts is
+A grain-wall contact has an infinite partner mass (the sums above lose the
+partner's terms): with the grains' own coefficients its modes are softer than
+the pair's, but a wall with a material of its own (stiffer, say) adds its
+modes, named ``"... (wall k)"``, to the bound. A grain with many contacts is
 stiffer than one contact: the bound is necessary, not sufficient, for dense
 packings, which want ``dt`` well below it (``t_c / 50`` is a safe default).
 """
@@ -74,32 +77,47 @@ def _oscillator_bound(stiffness_rate: float, damping_rate: float) -> float:
     return (math.sqrt(c * c + 4.0 * w2) - c) / w2
 
 
-def stability_modes(material: Material, effects: Effects, radius: float | None = None) -> dict:
-    """Stability bound [s] of each two-body mode of the stiffest pair.
+def _contact_modes(coef: Material, effects: Effects, m: float, inertia: float, r: float,
+                   partners: float) -> dict:
+    """Bounds [s] of one contact's modes with coefficients ``coef`` for grains of mass m,
+    inertia I, radius r; ``partners`` = 2 for two such grains, 1 for a grain on a wall."""
+    mass_rate, spin = partners / m, partners / inertia
+    modes = {"normal": _oscillator_bound(coef.k_n * mass_rate, coef.gamma_n * mass_rate)}
+    if effects.tangential:
+        mobility = partners * (1.0 / m + r * r / inertia)
+        modes["tangential"] = _oscillator_bound(coef.k_t * mobility, coef.gamma_t * mobility)
+    if effects.rolling == "sds":
+        modes["rolling"] = _oscillator_bound(coef.k_r * spin, coef.gamma_r * spin)
+    elif effects.rolling == "viscous":
+        modes["rolling"] = _oscillator_bound(0.0, coef.eta_r * spin)
+    if effects.twisting == "sds":
+        modes["twisting"] = _oscillator_bound(coef.k_tw * spin, coef.gamma_tw * spin)
+    return modes
+
+
+def stability_modes(material: Material, effects: Effects, radius: float | None = None,
+                    walls=()) -> dict:
+    """Stability bound [s] of each two-body mode of the stiffest pair, and of the
+    grain-wall contact of each wall material in ``walls``.
 
     ``radius`` is the smallest grain radius in the scene (default
     ``material.radius``). Only the modes of the effects switched on appear.
     """
     r = material.radius if radius is None else radius
-    m = material.mass(r)
-    inertia = material.inertia(r)
-    m_star = m / 2.0
-    modes = {"normal": _oscillator_bound(material.k_n / m_star, material.gamma_n / m_star)}
-    if effects.tangential:
-        mobility = 2.0 / m + 2.0 * r * r / inertia
-        modes["tangential"] = _oscillator_bound(material.k_t * mobility, material.gamma_t * mobility)
-    if effects.rolling == "sds":
-        spin = 2.0 / inertia
-        modes["rolling"] = _oscillator_bound(material.k_r * spin, material.gamma_r * spin)
-    elif effects.rolling == "viscous":
-        modes["rolling"] = _oscillator_bound(0.0, material.eta_r * 2.0 / inertia)
+    m, inertia = material.mass(r), material.inertia(r)
+    modes = _contact_modes(material, effects, m, inertia, r, 2.0)
+    for k, wall in enumerate(walls):
+        for mode, bound in _contact_modes(wall, effects, m, inertia, r, 1.0).items():
+            modes[f"{mode}, grain on wall material {k}"] = bound
     return modes
 
 
-def critical_dt(material: Material, effects: Effects | None = None, radius: float | None = None) -> float:
-    """The stability bound [s]: the smallest bound over the active modes."""
+def critical_dt(material: Material, effects: Effects | None = None, radius: float | None = None,
+                walls=()) -> float:
+    """The stability bound [s]: the smallest bound over the active modes (``walls``: the
+    walls' own materials)."""
     effects = Effects() if effects is None else effects
-    return min(stability_modes(material, effects, radius).values())
+    return min(stability_modes(material, effects, radius, walls).values())
 
 
 def dt_fraction(material: Material, k: float, radius: float | None = None) -> float:
@@ -108,16 +126,17 @@ def dt_fraction(material: Material, k: float, radius: float | None = None) -> fl
     return contact_time(material, radius, radius) / k
 
 
-def check_dt(dt: float, material: Material, effects: Effects, radius: float | None = None) -> float:
+def check_dt(dt: float, material: Material, effects: Effects, radius: float | None = None,
+             walls=()) -> float:
     """Return ``dt`` if it is stable, else raise ``ValueError`` giving the bound."""
     dt = positive("dt", dt)
-    modes = stability_modes(material, effects, radius)
+    modes = stability_modes(material, effects, radius, walls)
     mode, bound = min(modes.items(), key=lambda kv: kv[1])
     if dt >= bound:
         r = material.radius if radius is None else radius
         raise ValueError(
             f"dt = {dt:.4g} s is past the stability bound {bound:.4g} s of symplectic Euler "
-            f"(the {mode} mode of two grains of radius {r:.4g} m); contact time t_c = "
+            f"(the {mode} mode, grains of radius {r:.4g} m); contact time t_c = "
             f"{contact_time(material, r, r):.4g} s, try dt = t_c/50 = "
             f"{contact_time(material, r, r) / 50:.4g} s")
     return dt

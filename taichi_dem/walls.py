@@ -13,6 +13,13 @@ import taichi as ti
 
 from ._validate import finite_vector, positive, real, unit_vector
 from .fields import FieldGroup
+from .material import Material
+
+
+def _check_material(material):
+    if material is not None and not isinstance(material, Material):
+        raise TypeError(f"material must be a taichi_dem.Material or None (the grains' own), "
+                        f"got {type(material).__name__}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -21,18 +28,27 @@ class PlaneWall:
 
     Distance of a grain centre ``r``: ``h = (r - point) . normal``; overlap
     ``delta = R - h``; contact normal (wall to grain) ``n = normal``.
+    ``material``: a :class:`Material` whose contact coefficients the grain-wall
+    contacts use (its density and radius do not apply); ``None``: the grains'.
     """
 
     point: tuple = (0.0, 0.0, 0.0)
     normal: tuple = (0.0, 0.0, 1.0)
+    material: Material | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "point", finite_vector("point", self.point))
         object.__setattr__(self, "normal", unit_vector("normal", self.normal))
+        _check_material(self.material)
 
     @property
     def n_surfaces(self) -> int:
         return 1
+
+    @property
+    def surface_materials(self) -> tuple:
+        """Material of the plane (``None``: the grains')."""
+        return (self.material,)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +64,11 @@ class Drum:
             ``Simulation.set_drum_speed``).
         end_walls: include the two flat end walls (``False``: open ends, e.g.
             with the axis periodic).
+        material: a :class:`Material` whose contact coefficients the contacts
+            with the shell and the end walls use (its density and radius do not
+            apply); ``None``: the grains'.
+        end_wall_material: the end walls' own material (e.g. glass end plates on
+            a steel shell); ``None``: the same as the shell's.
 
     Distance of a grain centre ``r``: with ``q = r - center``, axial coordinate
     ``z = q . axis`` and radial part ``q_r = q - z axis`` of length ``rho``,
@@ -64,6 +85,8 @@ class Drum:
     length: float = 0.01
     angular_velocity: float = 0.0
     end_walls: bool = True
+    material: Material | None = None
+    end_wall_material: Material | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "center", finite_vector("center", self.center))
@@ -73,10 +96,18 @@ class Drum:
         object.__setattr__(self, "angular_velocity", real("angular_velocity", self.angular_velocity))
         if not isinstance(self.end_walls, bool):
             raise TypeError(f"end_walls must be True or False, got {self.end_walls!r}")
+        _check_material(self.material)
+        _check_material(self.end_wall_material)
 
     @property
     def n_surfaces(self) -> int:
         return 3 if self.end_walls else 1
+
+    @property
+    def surface_materials(self) -> tuple:
+        """Material of the shell and of the end walls (``None``: the grains')."""
+        end = self.material if self.end_wall_material is None else self.end_wall_material
+        return (self.material, end)
 
 
 WALL_TYPES = (PlaneWall, Drum)
@@ -87,16 +118,22 @@ class WallSet:
     """Fields of the walls of one simulation, and a contact history per grain and surface.
 
     ``planes`` / ``drums``: struct fields of the wall parameters (in the
-    simulation's precision, so f64 runs keep f64 geometry). ``xi_t`` and
-    ``theta_r``: (N, surfaces) histories, allocated only when the effect is on.
+    simulation's precision, so f64 runs keep f64 geometry). ``xi_t``,
+    ``theta_r`` and ``theta_tw``: (N, surfaces) histories, allocated only when
+    the effect is on. ``plane_row`` / ``drum_row`` / ``drum_end_row``: each
+    wall's row of the simulation's coefficient field (``rows[k]``: the rows of
+    wall k's ``surface_materials``; 0 = the grains').
     """
 
-    def __init__(self, group, walls, n_particles, real, effects):
+    def __init__(self, group, walls, n_particles, real, effects, rows):
         vec = ti.types.vector(3, real)
         self._dtype = np.float32 if real == ti.f32 else np.float64
         self.walls = tuple(walls)
         self.planes = [w for w in walls if isinstance(w, PlaneWall)]
         self.drums = [w for w in walls if isinstance(w, Drum)]
+        self.plane_row = tuple(rows[k][0] for k, w in enumerate(walls) if isinstance(w, PlaneWall))
+        self.drum_row = tuple(rows[k][0] for k, w in enumerate(walls) if isinstance(w, Drum))
+        self.drum_end_row = tuple(rows[k][1] for k, w in enumerate(walls) if isinstance(w, Drum))
         self.n_planes = len(self.planes)
         self.n_drums = len(self.drums)
         # surface slots: planes first, then 3 (or 1) per drum
@@ -119,6 +156,7 @@ class WallSet:
         has = self.n_surfaces > 0
         self.xi_t = group.vector(real, shape) if has and effects.tangential else None
         self.theta_r = group.vector(real, shape) if has and effects.rolling_history else None
+        self.theta_tw = group.scalar(real, shape) if has and effects.twisting_history else None
 
     def load(self, origin=(0.0, 0.0, 0.0)):
         """Write the wall parameters into the fields (after the group is finalised),

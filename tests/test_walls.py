@@ -71,16 +71,42 @@ def test_rolling_resistance_decelerates_a_rolling_grain_at_five_sevenths_mu_r_g(
     assert slope == pytest.approx(-5 / 7 * mat.mu_r * G, rel=2e-2)
 
 
-def test_viscous_rolling_torque_is_eta_r_omega_on_a_plane():
-    """A grain spinning in place about the plane normal (no sliding torque): I dw/dt = -eta_r w."""
+def test_viscous_rolling_torque_is_eta_r_omega_roll_on_a_plane():
+    """A grain spinning in place about a horizontal axis, without friction (no sliding torque):
+    I dw/dt = -eta_r w. About the plane's normal (a twist) the rolling law gives nothing."""
     mat = td.Material(eta_r=2e-9)
     fx = td.Effects(tangential=False, rolling="viscous", gravity=(0, 0, -G))
-    sim = one_grain_on_plane(mat, fx, spin=(0, 0, 100.0))
+    sim = one_grain_on_plane(mat, fx, spin=(0, 100.0, 0))
     n = 5000
     sim.step(n)
-    w = sim.snapshot()["angular_velocity"][0, 2]
+    w = sim.snapshot()["angular_velocity"][0, 1]
     # symplectic Euler on w' = -(eta_r / I) w: w_n = w_0 (1 - h eta_r / I)^n
     assert w == pytest.approx(100.0 * (1 - sim.dt * mat.eta_r / mat.inertia()) ** n, rel=1e-9)
+    sim = one_grain_on_plane(mat, fx, spin=(0, 0, 100.0))
+    sim.step(n)
+    assert np.all(sim.snapshot()["angular_velocity"][0] == [0.0, 0.0, 100.0])
+
+
+@pytest.mark.parametrize("rolling", ["sds", "viscous"])
+def test_grain_spinning_about_the_normal_keeps_its_spin_without_twisting(rolling):
+    """Rolling resistance acts on the bending part only: a spin about the plane normal meets
+    no resistance from it (friction gives none either: the contact point does not slide)."""
+    mat = td.Material()
+    sim = one_grain_on_plane(mat, td.Effects(rolling=rolling, gravity=(0, 0, -G)), spin=(0, 0, 50.0))
+    sim.step(3000)
+    assert np.all(sim.snapshot()["angular_velocity"][0] == [0.0, 0.0, 50.0])
+
+
+def test_twisting_decelerates_a_spinning_grain_at_mu_tw_fn_over_i():
+    """Twisting on: once the twisting spring slips, I dw/dt = -mu_tw |F_n| = -mu_tw m g."""
+    mat = td.Material()
+    sim = one_grain_on_plane(mat, td.Effects(twisting="sds", gravity=(0, 0, -G)), spin=(0, 0, 50.0))
+    sim.step(500)                          # the spring winds up to its cap within ~1e-4 s
+    w0, t0 = sim.snapshot()["angular_velocity"][0, 2], sim.time
+    sim.step(3000)
+    w1, t1 = sim.snapshot()["angular_velocity"][0, 2], sim.time
+    expected = mat.mu_tw * mat.mass() * G / mat.inertia()
+    assert (w0 - w1) / (t1 - t0) == pytest.approx(expected, rel=1e-6)
 
 
 def drum_with_one_grain(mat, fx, omega, angle, spin):

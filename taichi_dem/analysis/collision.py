@@ -100,12 +100,13 @@ class WallImpactResult:
 
 def wall_impact(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
                 angle_deg: float = 80.0, dt: float | None = None, precision: str = "f64",
-                frame_every: int = 0, on_frame=None) -> WallImpactResult:
+                frame_every: int = 0, on_frame=None, wall_material: Material | None = None) -> WallImpactResult:
     """A grain hits the plane z = 0 at ``speed`` [m/s], ``angle_deg`` from the normal, no spin.
 
     With gross sliding throughout the contact (``tan(angle) > 3.5 mu (1 + e)``)
     the closed forms are ``v_x = v_t - mu (1 + e) v_n`` and ``omega_y = 2.5 mu
-    (1 + e) v_n / R``, with ``e`` the wall restitution (``m* = m``).
+    (1 + e) v_n / R``, with ``e`` the wall restitution (``m* = m``) and ``mu``
+    the wall's (``wall_material``'s, when given: the plane's own material).
     ``on_frame(sim)`` is called every ``frame_every`` steps when given.
     """
     material = Material() if material is None else material
@@ -116,10 +117,11 @@ def wall_impact(material: Material | None = None, effects: Effects | None = None
     v = speed * np.array([math.sin(a), 0.0, -math.cos(a)])
     sim = Simulation(material, effects, dt=dt, precision=precision)
     from ..walls import PlaneWall
-    sim.add_wall(PlaneWall(point=(0, 0, 0), normal=(0, 0, 1)))
+    sim.add_wall(PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material=wall_material))
     r = material.radius
     sim.add_particles([[0.0, 0.0, r - 2.5 * dt * v[2]]], velocity=[v])
-    t_wall = math.pi * math.sqrt(material.mass() / material.k_n)
+    k_n = (material if wall_material is None else wall_material).k_n
+    t_wall = math.pi * math.sqrt(material.mass() / k_n)
     steps = int(math.ceil(2.5 * t_wall / dt))
     for k in range(steps):
         sim.step(1)
@@ -131,8 +133,10 @@ def wall_impact(material: Material | None = None, effects: Effects | None = None
                             steps=sim.steps)
 
 
-def wall_restitution(material: Material) -> float:
-    """Restitution of the literal eq. (1) against a wall (partner mass infinite: m* = m)."""
+def wall_restitution(material: Material, wall_material: Material | None = None) -> float:
+    """Restitution of the literal eq. (1) of a grain of ``material`` against a wall (partner
+    mass infinite: m* = m) whose coefficients are ``wall_material``'s (default: the grain's)."""
     m = material.mass()
-    zeta = material.gamma_n / (2.0 * math.sqrt(m * material.k_n))
+    wall = material if wall_material is None else wall_material
+    zeta = wall.gamma_n / (2.0 * math.sqrt(m * wall.k_n))
     return math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))

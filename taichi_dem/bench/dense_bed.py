@@ -31,6 +31,7 @@ EFFECT_SETS = {
     "+ tangential": td.Effects(tangential=True, rolling=None),
     "+ rolling viscous": td.Effects(tangential=True, rolling="viscous"),
     "full (+ rolling sds)": td.Effects(tangential=True, rolling="sds"),
+    "full + twisting sds": td.Effects(tangential=True, rolling="sds", twisting="sds"),
 }
 # Same physics as a row above, with an effect compiled in but its coefficients zero:
 # the difference in speed is what compiling the effect out saves.
@@ -38,10 +39,13 @@ ZEROED = {
     "tangential on, mu = 0 (= normal only)": (td.Effects(tangential=True, rolling=None), {"mu": 0.0}),
     "rolling sds, k_r = gamma_r = mu_r = 0 (= + tangential)": (td.Effects(tangential=True, rolling="sds"),
                                                               {"k_r": 0.0, "gamma_r": 0.0, "mu_r": 0.0}),
+    "twisting sds, k_tw = gamma_tw = mu_tw = 0 (= full)": (
+        td.Effects(tangential=True, rolling="sds", twisting="sds"), {"k_tw": 0.0, "gamma_tw": 0.0, "mu_tw": 0.0}),
 }
 SAME_AS = {   # the row whose physics each compiled-in-but-idle row repeats
     "tangential on, mu = 0 (= normal only)": "normal only",
     "rolling sds, k_r = gamma_r = mu_r = 0 (= + tangential)": "+ tangential",
+    "twisting sds, k_tw = gamma_tw = mu_tw = 0 (= full)": "full (+ rolling sds)",
     "full + 1 plane out of reach (= full)": "full (+ rolling sds)",
     "full + 3 planes out of reach (= full)": "full (+ rolling sds)",
 }

@@ -15,8 +15,8 @@ is the tangential force's moment per unit lever arm and ``tau_r`` the rolling
 torque on i. Only these six numbers per pair travel from the pair loop to the
 gather.
 
-History: ``xi_t`` [m] (tangential on) and ``theta_r`` [rad] (rolling "sds"),
-kept while the grains touch, zeroed when they part, dropped when the pair
+History: ``xi_t`` [m] (tangential on), ``theta_r`` [rad] (rolling "sds") and
+``theta_tw`` [rad] (twisting "sds"), kept while the grains touch, zeroed when they part, dropped when the pair
 leaves the lists. The ``old_*`` fields keep the previous build's lists, so a
 rebuild carries each surviving pair's history into its new slot.
 
@@ -42,8 +42,9 @@ class ContactPool:
         self.real = real
         self.tangential = effects.tangential
         self.rolling_history = effects.rolling_history
-        self.rolling_torque = effects.rolling is not None
-        self.has_history = self.tangential or self.rolling_history
+        self.twisting_history = effects.twisting_history
+        self.rolling_torque = effects.rolling is not None or self.twisting_history
+        self.has_history = self.tangential or self.rolling_history or self.twisting_history
         self._group = FieldGroup()
         g = self._group
         shape = (n, capacity)
@@ -57,11 +58,13 @@ class ContactPool:
         self.partner_torque = g.vector(real, shape) if self.has_torque else None  # torque on j [N m]
         self.xi_t = g.vector(real, shape) if self.tangential else None            # [m]
         self.theta_r = g.vector(real, shape) if self.rolling_history else None    # [rad]
+        self.theta_tw = g.scalar(real, shape) if self.twisting_history else None  # [rad]
         if self.has_history:
             self.old_count = g.scalar(ti.i32, (n,))
             self.old_partner = g.scalar(ti.i32, shape)
             self.old_xi_t = g.vector(real, shape) if self.tangential else None
             self.old_theta_r = g.vector(real, shape) if self.rolling_history else None
+            self.old_theta_tw = g.scalar(real, shape) if self.twisting_history else None
         g.finalize()
 
     def bytes_per_grain(self) -> int:
@@ -69,8 +72,9 @@ class ContactPool:
         width = 4 if self.real == ti.f32 else 8
         vectors = 1 + int(self.has_torque)                                      # loads
         vectors += 2 * (int(self.tangential) + int(self.rolling_history))       # history, both buffers
+        scalars = 2 * int(self.twisting_history)
         ints = 3 + int(self.has_history)                                        # partner, incoming, touching, old
-        return 12 + self.capacity * (4 * ints + 3 * width * vectors)
+        return 12 + self.capacity * (4 * ints + width * (3 * vectors + scalars))
 
     def grown(self, needed: int, effects):
         """A new, larger pool for ``needed`` pairs per grain (x1.25 headroom, multiple of 4)."""
@@ -92,6 +96,8 @@ class ContactPool:
                     self.old_xi_t[i, k] = self.xi_t[i, k]
                 if ti.static(self.rolling_history):
                     self.old_theta_r[i, k] = self.theta_r[i, k]
+                if ti.static(self.twisting_history):
+                    self.old_theta_tw[i, k] = self.theta_tw[i, k]
 
     @ti.func
     def sort_row(self, table: ti.template(), i, n_slots):
@@ -131,3 +137,8 @@ class ContactPool:
                     if found:
                         th = old.old_theta_r[i, p]
                     self.theta_r[i, k] = th
+                if ti.static(self.twisting_history):
+                    tw = ti.cast(0, self.real)
+                    if found:
+                        tw = old.old_theta_tw[i, p]
+                    self.theta_tw[i, k] = tw

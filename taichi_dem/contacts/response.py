@@ -1,7 +1,7 @@
 """The contact response: the laws of one contact combined, and the per-grain loops.
 
-``contact_response`` applies the normal, tangential and rolling laws that the
-scene's effects switch on (the others are compiled out). Each step then runs:
+``contact_response`` applies the normal, tangential, rolling and twisting laws
+that the scene's effects switch on (the others are compiled out). Each step then runs:
 
 * ``own_pair_loads(i)``: evaluate grain i's pairs (i, j > i) once each, store
   each pair's loads in its slot, and return their sum on i;
@@ -12,13 +12,14 @@ scene's effects switch on (the others are compiled out). Each step then runs:
 import taichi as ti
 
 from ..laws.normal import normal_force
-from ..laws.rolling import rolling_torque_sds, rolling_torque_viscous
+from ..laws.rolling import bending, rolling_torque_sds, rolling_torque_viscous
 from ..laws.tangential import sliding_velocity, tangential_force
+from ..laws.twisting import twisting_torque_sds
 from ..walls import plane_overlap, rigid_velocity, shell_overlap
 
 
 @ti.func
-def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, theta_r, c,
+def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, theta_r, theta_tw, c,
                      fx: ti.template()):
     """Loads on grain i from one contact, and the contact's updated history.
 
@@ -29,11 +30,13 @@ def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, th
         spin_i, spin_j: ``R_i omega_i x n`` and ``R_j omega_j x n`` (zero for a wall) [m/s].
         omega_rel: ``omega_i - omega_j`` [rad/s].
         r_star: the effective radius R* [m].
-        xi_t, theta_r: the contact's history (ignored where the effect is off).
-        c: the coefficient struct; fx: the compile-time Effects.
+        xi_t, theta_r, theta_tw: the contact's history (ignored where the effect is off).
+        c: the coefficient struct (the grains', or the wall's own material); fx: the
+            compile-time Effects.
     Returns:
         force on i [N]; lever ``-(n x F_t)`` [N] (torque on i: ``R_i * lever``,
-        on the partner: ``R_j * lever``); rolling torque on i [N m]; xi_t; theta_r.
+        on the partner: ``R_j * lever``); rolling plus twisting torque on i [N m]
+        (its negative on the partner); xi_t; theta_r; theta_tw.
     """
     v_n = v_ij.dot(n)
     f_n = normal_force(delta, v_n, c.k_n, c.gamma_n, fx.limit_damping)
@@ -46,12 +49,17 @@ def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, th
         f_t, xi_t = tangential_force(xi_t, v_t, n, f_n_abs, c.k_t, c.gamma_t, c.mu, c.dt)
         force += f_t
         lever = -n.cross(f_t)
+    # rolling resists the bending part of the relative rotation, twisting its part about n
     if ti.static(fx.rolling_history):
-        roll, theta_r = rolling_torque_sds(theta_r, omega_rel, f_n_abs, r_star,
+        roll, theta_r = rolling_torque_sds(theta_r, bending(omega_rel, n), n, f_n_abs, r_star,
                                            c.k_r, c.gamma_r, c.mu_r, c.dt)
     elif ti.static(fx.rolling_viscous):
-        roll = rolling_torque_viscous(omega_rel, c.eta_r)
-    return force, lever, roll, xi_t, theta_r
+        roll = rolling_torque_viscous(bending(omega_rel, n), c.eta_r)
+    if ti.static(fx.twisting_history):
+        moment, theta_tw = twisting_torque_sds(theta_tw, omega_rel.dot(n), f_n_abs,
+                                               c.k_tw, c.gamma_tw, c.mu_tw, c.dt)
+        roll += moment * n
+    return force, lever, roll, xi_t, theta_r, theta_tw
 
 
 @ti.func
@@ -74,6 +82,7 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
                    c, fx: ti.template()):
     """Evaluate grain i's pairs (i, j > i), store their loads, return the force and torque on i."""
     zero = ti.Vector.zero(state.real, 3)
+    none = ti.cast(0, state.real)
     r_i = state.position[i]
     v_i = state.velocity[i]
     w_i = state.angular_velocity[i]
@@ -93,13 +102,15 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
             if dist > 0:
                 n = d * (1 / dist)
             w_j = state.angular_velocity[j]
-            f, lever, roll, xi, th = contact_response(
+            f, lever, roll, xi, th, tw = contact_response(
                 reach - dist, n, v_i - state.velocity[j], radius_i * w_i.cross(n),
                 radius_j * w_j.cross(n), w_i - w_j, radius_i * radius_j / reach,
                 _history(pool.xi_t, fx.tangential, i, k, zero),
-                _history(pool.theta_r, fx.rolling_history, i, k, zero), c, fx)
+                _history(pool.theta_r, fx.rolling_history, i, k, zero),
+                _history(pool.theta_tw, fx.twisting_history, i, k, none), c, fx)
             _store(pool.xi_t, fx.tangential, i, k, xi)
             _store(pool.theta_r, fx.rolling_history, i, k, th)
+            _store(pool.theta_tw, fx.twisting_history, i, k, tw)
             pool.touching[i, k] = 1
             pool.pair_force[i, k] = f
             if ti.static(pool.has_torque):
@@ -111,6 +122,7 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
             pool.touching[i, k] = 0
             _store(pool.xi_t, fx.tangential, i, k, zero)
             _store(pool.theta_r, fx.rolling_history, i, k, zero)
+            _store(pool.theta_tw, fx.twisting_history, i, k, none)
     return force, torque
 
 
@@ -136,29 +148,34 @@ def _wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), w
                   c, fx: ti.template()):
     """Loads on grain i from one wall surface (slot), updating that surface's history."""
     zero = ti.Vector.zero(state.real, 3)
+    none = ti.cast(0, state.real)
     force = zero
     torque = zero
     if delta > 0:
         w_i = state.angular_velocity[i]
         radius_i = state.radius[i]
-        f, lever, roll, xi, th = contact_response(
+        f, lever, roll, xi, th, tw = contact_response(
             delta, n, state.velocity[i] - v_wall, radius_i * w_i.cross(n), zero,
             w_i - omega_wall, radius_i,
             _history(walls.xi_t, fx.tangential, i, slot, zero),
-            _history(walls.theta_r, fx.rolling_history, i, slot, zero), c, fx)
+            _history(walls.theta_r, fx.rolling_history, i, slot, zero),
+            _history(walls.theta_tw, fx.twisting_history, i, slot, none), c, fx)
         _store(walls.xi_t, fx.tangential, i, slot, xi)
         _store(walls.theta_r, fx.rolling_history, i, slot, th)
+        _store(walls.theta_tw, fx.twisting_history, i, slot, tw)
         force = f
         torque = radius_i * lever + roll
     else:
         _store(walls.xi_t, fx.tangential, i, slot, zero)
         _store(walls.theta_r, fx.rolling_history, i, slot, zero)
+        _store(walls.theta_tw, fx.twisting_history, i, slot, none)
     return force, torque
 
 
 @ti.func
-def wall_loads(i, state: ti.template(), walls: ti.template(), c, fx: ti.template()):
-    """Force and torque on grain i from every wall surface of the scene."""
+def wall_loads(i, state: ti.template(), walls: ti.template(), coef: ti.template(), fx: ti.template()):
+    """Force and torque on grain i from every wall surface of the scene; each wall's
+    contacts use its row of the coefficient field ``coef`` (row 0: the grains')."""
     zero = ti.Vector.zero(state.real, 3)
     force = zero
     torque = zero
@@ -166,6 +183,7 @@ def wall_loads(i, state: ti.template(), walls: ti.template(), c, fx: ti.template
     radius_i = state.radius[i]
     for w in ti.static(range(walls.n_planes)):
         normal = walls.plane[w].normal
+        c = coef[ti.static(walls.plane_row[w])]
         f, t = _wall_contact(i, w, plane_overlap(walls.plane[w].point, normal, r_i, radius_i),
                              normal, zero, zero, state, walls, c, fx)
         force += f
@@ -175,6 +193,7 @@ def wall_loads(i, state: ti.template(), walls: ti.template(), c, fx: ti.template
         axis = walls.drum[d].axis
         omega = walls.drum[d].omega
         slot = ti.static(walls.drum_slot[d])
+        c = coef[ti.static(walls.drum_row[d])]
         # cylindrical shell
         delta, n = shell_overlap(center, axis, walls.drum[d].radius, r_i, radius_i)
         v_wall = rigid_velocity(omega, axis, center, r_i - radius_i * n)
@@ -190,7 +209,7 @@ def wall_loads(i, state: ti.template(), walls: ti.template(), c, fx: ti.template
                 delta_end = radius_i - (half + sign * z)
                 v_end = rigid_velocity(omega, axis, center, r_i - radius_i * n_end)
                 f, t = _wall_contact(i, slot + 1 + side, delta_end, n_end, v_end, omega * axis,
-                                     state, walls, c, fx)
+                                     state, walls, coef[ti.static(walls.drum_end_row[d])], fx)
                 force += f
                 torque += t
     return force, torque

@@ -19,6 +19,7 @@ import numpy as np
 from .atomic import atomic_path
 
 FORMAT = "taichi_dem checkpoint 1"
+_HISTORIES = ("xi_t", "theta_r", "theta_tw")
 _STATE = ("position", "velocity", "angular_velocity", "angle", "radius", "inv_mass", "inv_inertia", "force", "torque")
 
 
@@ -45,7 +46,7 @@ def save(sim, path: str):
     pool = sim.pool
     arrays["pool_count"] = pool.count.to_numpy()
     arrays["pool_partner"] = pool.partner.to_numpy()
-    for name in ("xi_t", "theta_r"):
+    for name in _HISTORIES:
         if getattr(pool, name) is not None:
             arrays[f"pool_{name}"] = getattr(pool, name).to_numpy()
         if getattr(sim._wall_set, name) is not None:
@@ -75,6 +76,9 @@ def load(path: str):
     kinds = {"PlaneWall": PlaneWall, "Drum": Drum}
     for w in cfg["walls"]:
         w = dict(w)
+        for key in ("material", "end_wall_material"):
+            if w.get(key) is not None:
+                w[key] = Material(**w[key])
         sim.add_wall(kinds[w.pop("type")](**w))
     for k, v in cfg["drum_speed"].items():
         sim.set_drum_speed(int(k), v)
@@ -85,8 +89,9 @@ def load(path: str):
     sim.build()
     for name in _STATE:
         getattr(sim.state, name).from_numpy(state[name])
-    sim._restore_contacts(data["pool_count"], data["pool_partner"], data.get("pool_xi_t"),
-                          data.get("pool_theta_r"), data.get("wall_xi_t"), data.get("wall_theta_r"))
+    sim._restore_contacts(data["pool_count"], data["pool_partner"],
+                          {h: data[f"pool_{h}"] for h in _HISTORIES if f"pool_{h}" in data},
+                          {h: data[f"wall_{h}"] for h in _HISTORIES if f"wall_{h}" in data})
     sim.steps = cfg["steps"]
     sim.rebuilds = cfg["rebuilds"]
     turns = cfg.get("drum_turn") or {k: (v, cfg["steps"]) for k, v in cfg["drum_angle"].items()}

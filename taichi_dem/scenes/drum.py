@@ -59,6 +59,11 @@ class DrumOptions:
     precision: str = option("f64", "floating-point precision of the state", ("f32", "f64"))
     rolling: str = option("sds", "rolling-resistance model", ("sds", "viscous", "none"))
     tangential: bool = option(True, "tangential (Cundall-Strack) friction; off: frictionless grains")
+    twisting: str = option("none", "twisting-resistance model (sds: spring-dashpot-slider about the normal)",
+                           ("none", "sds"))
+    wall_mu: float | None = option(None, "friction of the drum's shell and end walls against the grains; "
+                                         "None: the grains' mu")
+    end_wall_mu: float | None = option(None, "friction of the end walls alone; None: as the shell")
     coloring: str = option("speed", "what the grain colour shows", COLORINGS)
     renderer: str = option("auto", "auto: GGUI where Vulkan works, else the software renderer", RENDERERS)
     width: int = option(800, "frame width [pixels], >= 16")
@@ -80,6 +85,9 @@ class DrumOptions:
         finite_positive(self, "drum_radius", "length", "grain_radius", "duration", "fps", "movie_speed",
                         "dt_fraction")
         require(math.isfinite(self.settle) and self.settle >= 0, "settle", "a finite number >= 0", self.settle)
+        for name in ("wall_mu", "end_wall_mu"):
+            v = getattr(self, name)
+            require(v is None or (math.isfinite(v) and v >= 0), name, "a finite number >= 0", v)
         require(0 <= self.spread < 1, "spread", "in [0, 1)", self.spread)
         require(self.checkpoint_every >= 0, "checkpoint_every", ">= 0", self.checkpoint_every)
         require(self.width >= 16, "width", "at least 16 pixels", self.width)
@@ -97,9 +105,11 @@ def build(o: DrumOptions):
     strongly damped settling material and the drum at rest."""
     mat = Material(radius=o.grain_radius)                                    # Table 1
     fx = Effects(tangential=o.tangential, rolling=None if o.rolling == "none" else o.rolling,
-                 gravity=GRAVITY)
+                 gravity=GRAVITY, twisting=None if o.twisting == "none" else o.twisting)
+    shell = None if o.wall_mu is None else dataclasses.replace(mat, mu=o.wall_mu)
+    ends = None if o.end_wall_mu is None else dataclasses.replace(mat, mu=o.end_wall_mu)
     drum = Drum(center=(0.0, 0.0, 0.0), axis=AXIS, radius=o.drum_radius, length=o.length,
-                angular_velocity=0.0, end_walls=not o.periodic)
+                angular_velocity=0.0, end_walls=not o.periodic, material=shell, end_wall_material=ends)
     r = radii(grains_for_fill(drum, o.grain_radius, o.fill), o.grain_radius, o.spread, seed=o.seed)
     dt = timestep.dt_fraction(mat, o.dt_fraction, radius=float(r.min()))
     periodic = {"y": (-o.length / 2, o.length / 2)} if o.periodic else None
