@@ -26,6 +26,17 @@ def test_sds_rolling_with_zero_coefficients_equals_no_rolling():
         np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-15)
 
 
+def test_twisting_with_zero_coefficients_equals_no_twisting():
+    mat = td.Material()
+    zero = dataclasses.replace(mat, k_tw=0.0, gamma_tw=0.0, mu_tw=0.0)
+    a = run(zero, td.Effects(twisting="sds")).snapshot()
+    b = run(mat, td.Effects(twisting=None)).snapshot()
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-15)
+    twisted = run(mat, td.Effects(twisting="sds")).snapshot()["angular_velocity"]
+    assert not np.allclose(twisted, b["angular_velocity"], rtol=1e-9, atol=0)
+
+
 def test_disabled_effects_allocate_no_history():
     sim = run(td.Material(), td.Effects(tangential=False, rolling="viscous"), steps=1)
     assert sim.pool.xi_t is None and sim.pool.theta_r is None and not sim.pool.has_history
@@ -33,8 +44,11 @@ def test_disabled_effects_allocate_no_history():
     normal_only = run(td.Material(), td.Effects(tangential=False, rolling=None), steps=1)
     assert normal_only.pool.partner_torque is None
     full = run(td.Material(), td.Effects(), steps=1)
-    assert full.pool.xi_t is not None and full.pool.theta_r is not None
+    assert full.pool.xi_t is not None and full.pool.theta_r is not None and full.pool.theta_tw is None
     assert full.pool.bytes_per_grain() > sim.pool.bytes_per_grain()
+    twisting = run(td.Material(), td.Effects(twisting="sds"), steps=1)
+    assert twisting.pool.theta_tw is not None and twisting._wall_set.theta_tw is not None
+    assert twisting.pool.bytes_per_grain() > full.pool.bytes_per_grain()
 
 
 def test_rolling_models_differ():
