@@ -3,7 +3,9 @@
 Grains sit on a cubic lattice of spacing ``2.04 R_max`` with a small random
 jitter (at most 0.01 R_max per axis, so neighbours never touch), filling the
 container from the bottom (along gravity) up; a settling run then compacts
-the loose lattice into a random packing.
+the loose lattice into a random packing. Along an open (periodic) drum axis
+the layers are spread evenly over the period, so that no grain touches the
+periodic image of another either.
 """
 from __future__ import annotations
 
@@ -56,6 +58,15 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     Lattice sites inside the drum (clear of the shell and, with end walls, of
     the end walls; otherwise within ``axial_bounds`` = (lo, hi) along the axis
     relative to the centre, default +-length/2) are taken from the lowest up.
+
+    Without end walls the axis is taken as periodic with period
+    ``drum.length`` (as the drum scene sets it up): the ``m = floor(W / s)``
+    layers (``W`` the width of ``axial_bounds``, at most the length; ``s`` the
+    lattice spacing) sit at ``lo + (k + 1/2) W / m``, evenly spaced by
+    ``W / m >= s``, so the last layer and the periodic image of the first
+    (``drum.length`` further on) are at least ``s`` apart as well, and every
+    grain lies strictly inside the period even after the jitter.
+
     Raises ``ValueError`` when the grains do not fit.
     """
     grain_radius = np.asarray(grain_radius, float)
@@ -64,14 +75,21 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     spacing = 2.04 * r_max
     axis, up, horizontal = _frame(drum.axis, gravity)
     lo, hi = (-drum.length / 2, drum.length / 2) if axial_bounds is None else axial_bounds
+    too_short = f"the drum length {drum.length} m is too short for grains of radius {r_max} m"
     if drum.end_walls:
         lo, hi = lo + r_max * 1.02, hi - r_max * 1.02
+        m_axial = int(math.floor((hi - lo) / spacing)) + 1
+        if hi < lo or m_axial < 1:
+            raise ValueError(too_short)
+        axial = lo + spacing * np.arange(m_axial)
     else:
-        hi = hi - spacing / 2          # periodic: keep the images clear of each other
-    m_axial = int(math.floor((hi - lo) / spacing)) + 1
-    if hi < lo or m_axial < 1:
-        raise ValueError(f"the drum length {drum.length} m is too short for grains of radius {r_max} m")
-    axial = lo + spacing * np.arange(m_axial)
+        # periodic axis: the gap across the boundary (to the image of the first layer,
+        # one period on) must be a full spacing too, so spread the layers evenly
+        width = min(hi - lo, drum.length)
+        m_axial = int(math.floor(width / spacing + 1e-9))
+        if m_axial < 1:
+            raise ValueError(too_short)
+        axial = lo + (np.arange(m_axial) + 0.5) * (width / m_axial)
     reach = drum.radius - 1.02 * r_max
     m = int(math.floor(reach / spacing))
     u = spacing * np.arange(-m, m + 1)
