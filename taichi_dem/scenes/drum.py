@@ -217,13 +217,30 @@ def run(o: DrumOptions | None = None) -> dict:
     wall = time.perf_counter() - wall_start
     return dict(outputs, renderer=renderer.name, grains=sim.n_particles, steps=sim.steps, dt=sim.dt,
                 wall_seconds=wall, simulate_seconds=sim_seconds, render_seconds=rec.render_seconds,
-                output_seconds=rec.io_seconds + finish_seconds, rows=rec.rows)
+                output_seconds=rec.io_seconds + finish_seconds, rows=rec.rows, angle_rows=rec.angle_rows)
 
 
-def steady_angle(result: dict) -> float:
-    """Dynamic angle of repose [deg] averaged over the second half of the frames."""
-    rows = result["rows"]
-    return float(np.nanmean([row["angle_of_repose_deg"] for row in rows[len(rows) // 2:]]))
+def steady_angle(result: dict, quantity: str = "surface") -> float:
+    """Dynamic angle of repose [deg] over the second half of the frames, by ``quantity`` of
+    angles.csv: ``"surface"`` (the free surface of the time-averaged solid fraction, away from
+    the end walls; falls back to the per-frame surface), ``"surface_per_frame"``,
+    ``"principal"`` or ``"top_grain"`` (the highest grain per bin, per frame)."""
+    rows = {a["quantity"]: a for a in result.get("angle_rows", ()) if a["quantity"] != "slice"}
+    if quantity == "surface" and "surface" not in rows:
+        quantity = "surface_per_frame"
+    if quantity in rows:
+        return float(rows[quantity]["mean_deg"])
+    column = {"top_grain": "angle_of_repose_deg", "principal": "principal_angle_deg"}.get(quantity, "surface_angle_deg")
+    frames = result["rows"]
+    return float(np.nanmean([row.get(column, np.nan) for row in frames[len(frames) // 2:]]))
+
+
+def _angle_line(r: dict) -> str:
+    rows = {a["quantity"]: a for a in r.get("angle_rows", ()) if a["quantity"] != "slice"}
+    parts = [f"{label} {rows[q]['mean_deg']:.1f} +- {rows[q]['se_deg']:.1f}"
+             for q, label in (("surface", "free surface"), ("principal", "principal axis"),
+                              ("top_grain", "highest grain")) if q in rows]
+    return ", ".join(parts) + " deg" if parts else f"{steady_angle(r):.1f} deg"
 
 
 def summary(r: dict) -> str:
@@ -232,7 +249,7 @@ def summary(r: dict) -> str:
              f"wall {r['wall_seconds']:.1f} s: simulate {r['simulate_seconds']:.1f} s, render "
              f"{r['render_seconds']:.1f} s ({100 * r['render_seconds'] / r['wall_seconds']:.1f} %), "
              f"files and movie {r['output_seconds']:.1f} s",
-             f"dynamic angle of repose (second half): {steady_angle(r):.1f} deg, Froude "
+             f"dynamic angle of repose (second half, +- standard error): {_angle_line(r)}, Froude "
              f"{r['rows'][-1]['froude']:.3g}"]
-    lines += [f"{key:>6}: {r[key]}" for key in ("frames", "mp4", "gif", "csv", "plot") if key in r]
+    lines += [f"{key:>6}: {r[key]}" for key in ("frames", "mp4", "gif", "csv", "angles", "plot") if key in r]
     return "\n".join(lines)
