@@ -1,5 +1,7 @@
-"""What the benchmarks read from other programs' output and how they refuse a bad set-up
-(the timings themselves are never asserted)."""
+"""What the benchmarks read from other programs' output, how they refuse a bad set-up, and
+that the LAMMPS drum deck models taichi_dem's drum (the timings themselves are never asserted)."""
+import shutil
+
 import pytest
 
 from taichi_dem.bench import positive_int
@@ -33,3 +35,63 @@ def test_counts_must_be_positive_integers(text, ok):
             positive_int(text)
     else:
         assert positive_int(text) == ok
+
+
+# two runs as LAMMPS prints them (drum.in's thermo: step atoms c_zmean c_com[1] c_com[3]),
+# with a warning among the rows of the last
+RUNS = """Step Atoms c_zmean c_com[1] c_com[3]
+       0      928 2.1 -0.0065 -0.0128
+      20      928 2.0 -0.0065 -0.0128
+Loop time of 0.01 on 1 procs for 20 steps with 928 atoms
+
+Step Atoms c_zmean c_com[1] c_com[3]
+      20      928 2.0 -0.0065 -0.0128
+WARNING: a warning line (src/neighbor.cpp:123)
+    1000      928 1.9 -0.0066 -0.01279
+    1300      928 1.8e+00 -6.6e-3 -0.0128
+Loop time of 0.5 on 2 procs for 1280 steps with 928 atoms
+"""
+
+
+def test_thermo_rows_and_rate_come_from_the_last_run():
+    from taichi_dem.bench.lammps_vs_taichi import lammps_rate, thermo_rows
+    assert thermo_rows(RUNS) == [[20, 928, 2.0, -0.0065, -0.0128], [1000, 928, 1.9, -0.0066, -0.01279],
+                                 [1300, 928, 1.8, -0.0066, -0.0128]]
+    assert lammps_rate(RUNS) == 928 * 1280 / 0.5
+
+
+def test_drum_observables_leave_out_the_start_and_refuse_a_disagreement():
+    from taichi_dem.bench.lammps_vs_taichi import DRUM_CONTACTS, DRUM_TILT_DEG, drum_disagreement, drum_observables
+    # the centre of mass 10 mm below the axis and 10 mm towards -x: a tilt of 45 deg
+    z, tilt = drum_observables([[20, 9, 5.0, 0.0, -0.01], [100, 9, 2.0, -0.01, -0.01], [200, 9, 3.0, -0.01, -0.01]])
+    assert z == pytest.approx(2.5) and tilt == pytest.approx(45.0)
+    assert drum_disagreement((2.5, 45.0), (2.5 * (1 + 0.9 * DRUM_CONTACTS), 45.0 + 0.9 * DRUM_TILT_DEG)) == ""
+    assert "contacts" in drum_disagreement((2.5, 45.0), (2.5 * (1 + 1.1 * DRUM_CONTACTS), 45.0))
+    assert "tilt" in drum_disagreement((2.5, 45.0), (2.5, 45.0 - 1.1 * DRUM_TILT_DEG))
+
+
+@pytest.mark.skipif(shutil.which("lmp") is None, reason="needs LAMMPS (lmp)")
+def test_one_grain_follows_the_same_path_in_the_lammps_drum_deck(tmp_path):
+    """One grain, launched from the bottom of the turning drum along its wall, spinning, is
+    carried up the wall: a path that is not chaotic, so both codes must trace it alike. It
+    checks the data file (the Velocities section too), the rotating region (sense and
+    speed) and the wall's laws of drum.in against taichi_dem's Drum."""
+    import numpy as np
+    import taichi_dem as td
+    from taichi_dem.bench import lammps_vs_taichi as lvt
+    td.init()
+    mat = td.Material()
+    state = {"position": np.array([[0.0, 0.0, -(lvt.DRUM.drum_radius - mat.radius)]]),
+             "velocity": np.array([[0.03, 0.01, 0.0]]), "angular_velocity": np.array([[0.0, 20.0, 0.0]]),
+             "radius": np.array([mat.radius])}
+    data = str(tmp_path / "one.data")
+    lvt.write_drum_data(data, state, mat.density)
+    dt = lvt.drum_dt(mat, state)
+    text = lvt.run_lammps("drum.in", lvt.drum_vars(mat, dt, 0.2 * mat.radius, data, 40000, 4000), 1, str(tmp_path))
+    lmp = np.array(lvt.thermo_rows(text))
+    ours = np.array(lvt.taichi_rows(lvt.drum_sim(state, mat), lmp[:, 0]))
+    assert np.ptp(lmp[:, 3]) > 1e-3          # it does move: 2 mm
+    # its path in x and z [m] agrees to 0.1 mm (it did to 0.046 mm; the wall at rest put it
+    # 2.9 mm off, turning the other way 5.9 mm, no Velocities section 1.6 mm, a wall
+    # rolling spring 1000 x too soft 0.5 mm)
+    assert np.abs(ours[:, 3:] - lmp[:, 3:]).max() < 1e-4
