@@ -7,9 +7,10 @@ from helpers import lattice_cluster
 from taichi_dem.timestep import settling_material
 
 
-def drum_scene(precision):
+def drum_scene(precision, twisting=None):
     mat = settling_material(td.Material())        # restitution 0.3: the grains come to rest in contact
-    sim = td.Simulation(mat, td.Effects(rolling="sds"), dt=td.dt_fraction(mat, 30), precision=precision)
+    sim = td.Simulation(mat, td.Effects(rolling="sds", twisting=twisting), dt=td.dt_fraction(mat, 30),
+                        precision=precision)
     drum = sim.add_wall(td.Drum(center=(0.3, 0.0, 0.0), axis=(0, 1, 0), radius=0.008, length=0.008,
                                 angular_velocity=0.0))
     pos, vel, spin = lattice_cluster(3, mat.radius, spacing_factor=2.0, speed=0.005, seed=9)   # touching
@@ -37,18 +38,56 @@ def test_resumed_run_follows_the_uninterrupted_one_bit_for_bit(tmp_path, precisi
     assert a.touching_pairs() == b.touching_pairs() > 0
 
 
-def test_checkpoint_keeps_contact_history(tmp_path):
-    """A frictional contact in stick: the spring history is what holds it, and survives."""
-    a, drum = drum_scene("f64")
+HISTORIES = ("xi_t", "theta_r", "theta_tw")
+
+
+def pair_histories(sim):
+    """{(i, j): (xi_t, theta_r, ...)} of every listed pair of grains whose history is not zero."""
+    pool = sim.pool
+    count, partner = pool.count.to_numpy(), pool.partner.to_numpy()
+    fields = [getattr(pool, name).to_numpy() for name in HISTORIES if getattr(pool, name, None) is not None]
+    out = {}
+    for i in range(len(count)):
+        for k in range(count[i]):
+            values = tuple(np.atleast_1d(f[i, k]) for f in fields)
+            if any(np.any(v != 0) for v in values):
+                out[(i, int(partner[i, k]))] = values
+    return out
+
+
+def wall_histories(sim):
+    return {name: getattr(sim._wall_set, name).to_numpy() for name in HISTORIES
+            if getattr(sim._wall_set, name, None) is not None}
+
+
+@pytest.mark.parametrize("twisting", [None, "sds"])
+def test_checkpoint_keeps_contact_history(tmp_path, twisting):
+    """Grains at rest in a turning drum, the contacts in stick: the spring histories are
+    what hold them. The loaded simulation has the same contact partners, each with the
+    same xi_t and theta_r (and theta_tw), and the same wall-contact histories, to the bit."""
+    a, drum = drum_scene("f64", twisting)
     a.step(4000)
     a.set_drum_speed(drum, 6.0)
     a.step(500)
     a.save(str(tmp_path / "c.npz"))
     b = td.Simulation.load(str(tmp_path / "c.npz"))
-    xi_a = a.pool.xi_t.to_numpy()[a.pool.count.to_numpy() > 0]
-    assert np.abs(xi_a).max() > 0
-    wall_a = a._wall_set.xi_t.to_numpy()
-    np.testing.assert_array_equal(b._wall_set.xi_t.to_numpy(), wall_a)
+    saved, loaded = pair_histories(a), pair_histories(b)
+    # not a vacuous comparison: 10 pairs of the 27 grains, 6 grains on the walls, all in use
+    assert len(saved) >= 5
+    for q in range(2):
+        assert sum(np.any(v[q] != 0) for v in saved.values()) == len(saved)
+    if twisting:
+        assert sum(np.any(v[2] != 0) for v in saved.values()) == len(saved)
+    assert sorted(loaded) == sorted(saved)                                  # the same partners
+    for pair, values in saved.items():
+        for name, x, y in zip(HISTORIES, values, loaded[pair]):
+            np.testing.assert_array_equal(y, x, err_msg=f"{name} of pair {pair}")
+    saved_walls, loaded_walls = wall_histories(a), wall_histories(b)
+    assert set(saved_walls) == {"xi_t", "theta_r"} | ({"theta_tw"} if twisting else set())
+    assert set(loaded_walls) == set(saved_walls)
+    for name, x in saved_walls.items():
+        assert np.count_nonzero(np.any(x != 0, axis=-1) if x.ndim == 3 else x) >= 3, name
+        np.testing.assert_array_equal(loaded_walls[name], x, err_msg=f"wall {name}")
 
 
 def test_load_refuses_other_files(tmp_path):

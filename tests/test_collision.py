@@ -6,7 +6,11 @@ import pytest
 
 import taichi_dem as td
 from taichi_dem.analysis.collision import head_on
-from taichi_dem.timestep import damping_ratio, reduced_mass
+
+
+def reduced_mass(mat):
+    """m* = m / 2 of two equal grains, m = 4/3 pi rho R^3 (written out, not the library's)."""
+    return 0.5 * 4 / 3 * np.pi * mat.density * mat.radius**3
 
 
 def closed_form(mat):
@@ -40,7 +44,14 @@ def clamped_closed_form(mat):
 @pytest.mark.parametrize("gamma_n, k", [(1e-3, 50), (0.1, 200)])
 def test_restitution_and_duration_match_closed_form(gamma_n, k):
     """Table 1 (zeta = 0.002) at t_c/50; strong damping (zeta = 0.22) needs t_c/200,
-    since the explicit dashpot of symplectic Euler is first-order accurate."""
+    since the explicit dashpot of symplectic Euler is first-order accurate.
+
+    The dissipated part 1 - e (6.8e-3 for Table 1) is held to 1 %, so that the dashpot
+    is checked, not only the spring: e alone to 0.5 % would pass any gamma_n from 27 %
+    to 173 % of Table 1's. The discretisation error of 1 - e at these steps is 4e-4
+    (Table 1) and 3.6e-3 (strong damping) of it, with head_on's contact starting half
+    way between two steps (at other onsets it is up to +-3e-3 at t_c/50, and 2/k when
+    the grains touch exactly at a step: the dashpot then acts one step more)."""
     mat = td.Material(gamma_n=gamma_n)
     e, t_c = closed_form(mat)
     assert td.restitution(mat) == pytest.approx(e, rel=1e-12)
@@ -48,12 +59,14 @@ def test_restitution_and_duration_match_closed_form(gamma_n, k):
     fx = td.Effects(limit_damping=False)
     res = head_on(mat, fx, dt=t_c / k, precision="f64")
     assert res.restitution == pytest.approx(e, rel=5e-3)
+    assert 1 - res.restitution == pytest.approx(1 - e, rel=1e-2)
     assert res.contact_time == pytest.approx(t_c, rel=5e-3)
     # the contact really happened: the peak overlap of x = (v/w_d) exp(-a t) sin(w_d t),
     # reached where tan(w_d t) = w_d / a, to the same 0.5 %
     w0 = np.sqrt(mat.k_n / reduced_mass(mat))
-    a = damping_ratio(mat) * w0
-    wd = w0 * np.sqrt(1 - damping_ratio(mat) ** 2)
+    zeta = mat.gamma_n / (2 * np.sqrt(reduced_mass(mat) * mat.k_n))
+    a = zeta * w0
+    wd = w0 * np.sqrt(1 - zeta**2)
     t_peak = np.arctan2(wd, a) / wd
     peak = 0.2 / wd * np.exp(-a * t_peak) * np.sin(wd * t_peak)
     assert res.max_overlap == pytest.approx(peak, rel=5e-3)
@@ -69,11 +82,13 @@ def test_tensile_clamp_matches_its_own_closed_form():
     dt = td.contact_time(mat) / 200
     clamped = head_on(mat, td.Effects(limit_damping=True), dt=dt)
     assert clamped.restitution == pytest.approx(e_clamped, rel=5e-3)
+    assert 1 - clamped.restitution == pytest.approx(1 - e_clamped, rel=1e-2)
     assert clamped.contact_time == pytest.approx(t_clamped, rel=5e-3)
-    # Table 1's weak damping: the clamp changes almost nothing
+    # Table 1's weak damping: the clamp changes almost nothing; 1 - e to 1 % (its
+    # discretisation error at t_c/50 is 1.8e-3 of it)
     e1, t1 = clamped_closed_form(td.Material())
     table1 = head_on(td.Material(), td.Effects(limit_damping=True))
-    assert table1.restitution == pytest.approx(e1, rel=5e-3)
+    assert 1 - table1.restitution == pytest.approx(1 - e1, rel=1e-2)
     assert table1.contact_time == pytest.approx(t1, rel=5e-3)
 
 

@@ -1,4 +1,5 @@
 """Filling without overlap, and the flow numbers against geometry derived here."""
+import dataclasses
 import math
 
 import numpy as np
@@ -6,14 +7,20 @@ import pytest
 
 import taichi_dem as td
 from taichi_dem.analysis.flow import angle_of_repose, froude_number
-from taichi_dem.fill import BULK_SOLID_FRACTION, fill_drum, grains_for_fill, radii
+from taichi_dem.fill import fill_drum, grains_for_fill, radii
 
 
 @pytest.mark.parametrize("end_walls, spread", [(True, 0.0), (False, 0.3)])
 def test_fill_is_inside_the_drum_without_overlap_and_reproducible(end_walls, spread):
-    drum = td.Drum(center=(1.0, 2.0, 3.0), axis=(0, 1, 0), radius=0.02, length=0.012, end_walls=end_walls)
+    drum12 = td.Drum(center=(1.0, 2.0, 3.0), axis=(0, 1, 0), radius=0.02, length=0.012, end_walls=end_walls)
+    # a settled random packing is 60 % solid: 0.3 x pi (20 mm)^2 x 12 mm x 0.60 of 1 mm
+    # spheres (4/3 pi mm^3 each) = 0.18 x 400 x 12 / (4/3) = 648; half the radius, 8 x as many
+    assert grains_for_fill(drum12, 1e-3, 0.3) == 648
+    assert grains_for_fill(drum12, 0.5e-3, 0.3) == 8 * 648
+    # a periodic axis holds whole layers of the filling lattice (spacing 2.04 R_max), none across
+    # the seam: with R_max = 1.3 mm, 16 mm takes 6 layers where 12 mm takes only 4
+    drum = drum12 if end_walls else dataclasses.replace(drum12, length=0.016)
     n = grains_for_fill(drum, 1e-3, 0.3)
-    assert n == round(0.3 * math.pi * 0.02**2 * 0.012 * BULK_SOLID_FRACTION / (4 / 3 * math.pi * 1e-9))
     r = radii(n, 1e-3, spread, seed=4)
     p = fill_drum(drum, r, seed=4)
     np.testing.assert_array_equal(p, fill_drum(drum, radii(n, 1e-3, spread, seed=4), seed=4))

@@ -48,8 +48,16 @@ def test_rotating_drum_writes_frames_movie_csv_and_snapshots(tmp_path):
                                                         rel=1e-6)
     assert r["rows"][-1]["froude"] == pytest.approx((math.pi) ** 2 * 0.025 / 9.81, rel=1e-9)
     lines = open(r["csv"]).read().splitlines()
-    assert lines[0].startswith("frame,time_s,drum_turns,angle_of_repose_deg,froude")
+    assert lines[0].startswith("frame,time_s,drum_turns,angle_of_repose_deg,surface_angle_deg,"
+                               "principal_angle_deg,froude")
     assert len(lines) == 4
+    # angles.csv: the steady means (second half: frames 1 and 2) of each method, by block averages
+    angles = {row["quantity"]: row for row in r["angle_rows"]}
+    assert {"surface", "surface_per_frame", "principal", "top_grain", "slice"} <= set(angles)
+    per_frame = [row["surface_angle_deg"] for row in r["rows"][1:]]
+    assert angles["surface_per_frame"]["mean_deg"] == pytest.approx(np.mean(per_frame), rel=1e-12)
+    assert angles["surface_per_frame"]["frames"] == 2
+    assert open(r["angles"]).readline().strip() == "quantity,axial_position_m,mean_deg,se_deg,n_blocks,frames,from_time_s"
 
 
 def test_periodic_polydisperse_drum_with_software_renderer(tmp_path):
@@ -79,13 +87,40 @@ def test_bad_drum_options_are_refused(change, match):
 
 
 def test_collision_scene_matches_closed_forms(tmp_path):
-    r = collision.run(collision.CollisionOptions(out=str(tmp_path), frames=2))
+    """The scene's numbers against closed forms written out here from Table 1 (not the
+    ones the scene returns): linear spring-dashpot restitution and duration with
+    m* = m / 2 (two grains) and m* = m (a wall), and the gross-sliding impulse of the
+    oblique impact, J_t = mu J_n, J_n = m (1 + e_w) v_n: v_t' = v_t - mu (1 + e_w) v_n,
+    omega' = R J_t / I = 2.5 mu (1 + e_w) v_n / R. The dissipated parts 1 - e are held
+    to 1 % (e to 0.5 % would pass gamma_n from 27 % to 173 % of Table 1's), at t_c/200:
+    at the default t_c/50 the wall contact happens to end just after a step, and the
+    dashpot's extra step (up to 2 / steps per contact) puts 1 - e_w 2.6 % off; at t_c/200
+    that bound is 0.7 % (measured 0.15 %; the head-on pair 6e-5)."""
+    o = collision.CollisionOptions(out=str(tmp_path), frames=2, dt_fraction=200.0)
+    r = collision.run(o)
     mat = td.Material()
-    assert r["head_on"].restitution == pytest.approx(td.restitution(mat), rel=5e-3)
-    assert r["head_on"].contact_time == pytest.approx(td.contact_time(mat), rel=5e-3)
-    assert r["wall"].spin == pytest.approx(r["spin_closed_form"], rel=1e-3)
-    assert r["wall"].tangential_velocity == pytest.approx(r["vt_closed_form"], rel=1e-3)
-    assert r["wall"].normal_restitution == pytest.approx(r["restitution_wall"], rel=5e-3)
+    m = 4 / 3 * math.pi * mat.density * mat.radius**3
+
+    def restitution_and_duration(m_star):
+        zeta = mat.gamma_n / (2 * math.sqrt(m_star * mat.k_n))
+        w_d = math.sqrt(mat.k_n / m_star) * math.sqrt(1 - zeta**2)
+        return math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), math.pi / w_d
+
+    e, t_c = restitution_and_duration(m / 2)
+    e_w, _ = restitution_and_duration(m)
+    v_n, v_t = o.speed * math.cos(math.radians(o.angle)), o.speed * math.sin(math.radians(o.angle))
+    assert math.tan(math.radians(o.angle)) > 3.5 * mat.mu * (1 + e_w)          # slides throughout
+    spin = 2.5 * mat.mu * (1 + e_w) * v_n / mat.radius
+    vt_after = v_t - mat.mu * (1 + e_w) * v_n
+    assert 1 - r["head_on"].restitution == pytest.approx(1 - e, rel=1e-2)
+    assert r["head_on"].contact_time == pytest.approx(t_c, rel=5e-3)
+    assert r["wall"].spin == pytest.approx(spin, rel=1e-3)
+    assert r["wall"].tangential_velocity == pytest.approx(vt_after, rel=1e-3)
+    assert 1 - r["wall"].normal_restitution == pytest.approx(1 - e_w, rel=1e-2)
+    # and the closed forms the scene reports beside its numbers are these
+    for key, value in [("restitution", e), ("contact_time", t_c), ("restitution_wall", e_w),
+                       ("spin_closed_form", spin), ("vt_closed_form", vt_after)]:
+        assert r[key] == pytest.approx(value, rel=1e-12), key
     assert len(r["frames"]) == 2 and all(os.path.getsize(f) > 500 for f in r["frames"])
     assert r["sliding"] and "closed form" in collision.summary(r)
 

@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from helpers import fitted_acceleration, kinetic_energy, touching_pairs
+from helpers import fitted_acceleration, touching_pairs
 from taichi_dem.analysis.collision import head_on
 from taichi_dem.fill import fill_drum, grains_for_fill, radii
 
 G = 9.81
+TABLE1 = td.Material()
 
 
 def test_high_speed_head_on_impact_stays_finite_and_keeps_its_restitution():
@@ -17,7 +18,11 @@ def test_high_speed_head_on_impact_stays_finite_and_keeps_its_restitution():
     res = head_on(mat, td.Effects(limit_damping=False), speed=10.0)
     assert res.max_overlap > 0.2 * mat.radius                   # 23 % of R
     assert np.all(np.isfinite(res.velocity_after))
-    assert res.restitution == pytest.approx(td.restitution(mat), rel=5e-3)
+    # 1 - e = 6.8e-3 from the closed form (two equal grains, m* = m / 2), to 1 %
+    m_star = 0.5 * 4 / 3 * math.pi * mat.density * mat.radius**3
+    zeta = mat.gamma_n / (2 * math.sqrt(m_star * mat.k_n))
+    e = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert 1 - res.restitution == pytest.approx(1 - e, rel=1e-2)
 
 
 def test_coincident_grains_get_a_defined_normal_and_separate():
@@ -54,29 +59,96 @@ def test_zero_tangential_motion_gives_a_purely_normal_force():
     assert np.all(f[:, 1:] == 0)
 
 
-def test_energy_stays_bounded_just_under_the_stability_bound():
-    """A grain on a plane, all effects on, kicked and spinning, for 20 000 steps at 0.97 x
-    the bound. Its mechanical energy (kinetic + gravity + the normal, tangential and
-    rolling springs, from the wall contact's history) does not grow: symplectic Euler
-    lets it oscillate about the conserved shadow energy H - (h/2) k x v (by up to
-    h w / 2 of the oscillation energy, h w = 0.94 here), so its envelope and mean are
-    compared, early against late."""
-    mat = td.Material()
-    fx = td.Effects(gravity=(0, 0, -G))
-    sim = td.Simulation(mat, fx, dt=0.97 * td.critical_dt(mat, fx))
+def grain_resting_on_a_plane(velocity, angular_velocity, material=None, effects=None):
+    """One grain at its resting height on the plane z = 0 (overlap m g / k_n, computed
+    here), all effects on unless told, at 0.97 x the stability bound of Table 1."""
+    mat = TABLE1 if material is None else material
+    fx = td.Effects(gravity=(0, 0, -G)) if effects is None else effects
+    sim = td.Simulation(mat, fx, dt=0.97 * td.critical_dt(TABLE1, fx))
     sim.add_wall(td.PlaneWall())
-    r, m = mat.radius, mat.mass()
-    sim.add_particles([[0, 0, r - m * G / mat.k_n]], velocity=[[0.01, 0.0, 0.005]], angular_velocity=[[2.0, 5.0, 1.0]])
+    m = 4 / 3 * math.pi * TABLE1.density * TABLE1.radius**3
+    z_rest = TABLE1.radius - m * G / TABLE1.k_n
+    sim.add_particles([[0, 0, z_rest]], velocity=[velocity], angular_velocity=[angular_velocity])
+    sim.build()
+    return sim, m, z_rest
+
+
+@pytest.mark.parametrize("mode", ["normal", "tangential"])
+def test_contact_oscillation_decays_at_its_dashpot_rate_just_under_the_stability_bound(mode):
+    """A grain on the plane, in permanent contact and in stick, rings in one mode at 0.97 x
+    the bound: h w = 0.94 (normal) or 1.37 (tangential). Each mode is x'' = -(k x + gamma x')
+    / m_e, and symplectic Euler steps it with a matrix M of determinant d = 1 - h gamma / m_e;
+    solving M^T A M = d A gives a quadratic form H (its shadow energy, relative to rest)
+    with H(M s) = d H(s) exactly: H after n steps is d^n H_0 whatever the phase, while the
+    plain energy swings by up to h w / 2 about it.
+
+    normal: x = z - z_rest, force from x_n and v_n, then v, then x:
+        M = [[1 - h^2 w^2, h d], [-h w^2, d]],  H = k x^2/2 + m d v^2/2 - (h k - gamma) x v/2.
+    tangential (rolling off, so the slip u = v_x - R omega_y is one mode of mass
+    m_e = 1 / (1/m + R^2/I) = 2m/7; xi += u dt first, then the force, then u):
+        M = [[1, h], [-h w^2, 1 - h^2 w^2 - h gamma/m_e]],
+        H = k xi^2/2 + m_e u^2/2 + (h k + gamma) xi u/2."""
+    r = TABLE1.radius
+    if mode == "normal":
+        sim, m, z_rest = grain_resting_on_a_plane([0.0, 0.0, 1.5e-4], [0.0, 0.0, 0.0])
+        k, gamma, m_e = TABLE1.k_n, TABLE1.gamma_n, m
+    else:
+        sim, m, z_rest = grain_resting_on_a_plane([1e-4, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                                  effects=td.Effects(gravity=(0, 0, -G), rolling=None))
+        k, gamma, m_e = TABLE1.k_t, TABLE1.gamma_t, 1 / (1 / m + r**2 / (0.4 * m * r**2))
+    h = sim.dt
+    d = 1 - h * gamma / m_e
+
+    def shadow_energy():
+        s = sim.snapshot()
+        assert r - s["position"][0, 2] > 0.3 * m * G / TABLE1.k_n                      # in contact
+        if mode == "normal":
+            x, v = s["position"][0, 2] - z_rest, s["velocity"][0, 2]
+            return 0.5 * k * x**2 + 0.5 * m * d * v**2 - 0.5 * (h * k - gamma) * x * v
+        xi = sim._wall_set.xi_t.to_numpy()[0, 0, 0]
+        assert abs(k * xi) < 0.5 * TABLE1.mu * m * G                                   # in stick
+        u = s["velocity"][0, 0] - r * s["angular_velocity"][0, 1]
+        return 0.5 * k * xi**2 + 0.5 * m_e * u**2 + 0.5 * (h * k + gamma) * xi * u
+
+    h0 = shadow_energy()
+    steps = 0
+    for chunk in [1, 2, 3, 7, 50, 137, 300]:        # 500 steps: H falls to 23 % (normal), 0.6 % (tangential)
+        sim.step(chunk)
+        steps += chunk
+        assert shadow_energy() / h0 == pytest.approx(d**steps, rel=1e-6), steps
+    if mode == "normal":         # no tangential motion: the tangential and rolling springs never moved
+        assert np.all(sim._wall_set.xi_t.to_numpy() == 0) and np.all(sim._wall_set.theta_r.to_numpy() == 0)
+
+
+def test_energy_of_a_kicked_spinning_grain_never_grows_just_under_the_stability_bound():
+    """A grain on the plane, kicked sideways and spinning, stays in contact (no bounce) and
+    slides, then rolls to rest, for 20 000 steps at 0.97 x the bound. Its energy relative to
+    rest (kinetic + m g (z - z_rest) + k_n (delta^2 - delta_rest^2) / 2 + k_t xi_t^2 / 2)
+    never grows from one sample to the next; the friction and rolling torques oppose the
+    motion throughout, so a sign error that feeds energy in fails at once.
+
+    Not counted: k_r theta_r^2 / 2. Table 1's rolling dashpot alone exceeds the rolling cap
+    mu_r m g R once |omega| > mu_r m g R / gamma_r = 0.5 rad/s; while slipping the reset
+    theta_r = -(tau_r + gamma_r omega) / k_r then holds about -gamma_r omega / k_r, which is
+    no stored energy (the torque applied is the cap, and it never comes back).
+    Not bouncing on purpose: at h w_n = 0.94 the restitution of one bounce depends on where
+    between two steps the contact begins (0.92 to 1.08, a first-order error of the contact
+    onset), so a bouncing grain's energy random-walks."""
+    sim, m, z_rest = grain_resting_on_a_plane([0.01, 0.0, 0.0], [2.0, 5.0, 1.0])
+    inertia = 0.4 * m * TABLE1.radius**2
+    delta_rest = m * G / TABLE1.k_n
 
     def energy():
         s = sim.snapshot()
-        delta = max(r - s["position"][0, 2], 0.0)
+        z = s["position"][0, 2]
+        delta = max(TABLE1.radius - z, 0.0)
+        assert delta > 0                                                   # never airborne
         xi = sim._wall_set.xi_t.to_numpy()[0, 0]
-        theta = sim._wall_set.theta_r.to_numpy()[0, 0]
-        return (kinetic_energy(s, mat) + m * G * s["position"][0, 2] + 0.5 * mat.k_n * delta**2
-                + 0.5 * mat.k_t * xi @ xi + 0.5 * mat.k_r * theta @ theta)
+        return (0.5 * m * s["velocity"][0] @ s["velocity"][0]
+                + 0.5 * inertia * s["angular_velocity"][0] @ s["angular_velocity"][0]
+                + m * G * (z - z_rest) + 0.5 * TABLE1.k_n * (delta**2 - delta_rest**2)
+                + 0.5 * TABLE1.k_t * xi @ xi)
 
-    sim.build()
     e0 = energy()
     energies = []
     for _ in range(200):
@@ -84,9 +156,9 @@ def test_energy_stays_bounded_just_under_the_stability_bound():
         energies.append(energy())
     energies = np.array(energies)
     assert np.all(np.isfinite(energies))
-    assert energies[150:].max() <= energies[:50].max()
-    assert energies[150:].mean() <= energies[:50].mean()
-    assert energies.max() - e0 < 0.01 * e0
+    assert energies[0] < e0 and np.all(np.diff(energies) <= 1e-12 * e0)
+    # at rest in the end, but for the free spin about the normal (no twisting law by default)
+    assert energies[-1] <= 0.5 * inertia * 1.0**2 + 1e-6 * e0
 
 
 def test_dt_just_over_the_bound_is_refused_before_running():

@@ -4,6 +4,8 @@ import pytest
 
 import taichi_dem as td
 
+TABLE1 = td.Material()
+
 
 @pytest.mark.parametrize("name", ["density", "radius", "k_n"])
 @pytest.mark.parametrize("value", [0.0, -1.0])
@@ -26,25 +28,49 @@ def test_material_refuses_non_numbers():
         td.Material(mu=float("inf"))
 
 
+def tangential_bound(mat, radius):
+    """Stability bound [s] of the stiffest mode of two equal grains, written out here.
+
+    The tangential spring couples translation and rotation: omega_t^2 = k_t (1/m_i + 1/m_j
+    + R_i^2/I_i + R_j^2/I_j) = 7 k_t / m (I = 2/5 m R^2), with damping rate c = 7 gamma_t / m.
+    Symplectic Euler on x'' + c x' + w^2 x = 0 has the step matrix [[1 - h^2 w^2, h (1 - h c)],
+    [-h w^2, 1 - h c]]: trace 2 - h c - h^2 w^2, determinant 1 - h c; the Jury conditions give
+    h^2 w^2 + 2 h c < 4, i.e. h < (sqrt(c^2 + 4 w^2) - c) / w^2 (2 / w undamped). The normal
+    mode (w^2 = 2 k_n / m) is softer."""
+    m = 4 / 3 * np.pi * mat.density * radius**3
+    w2, c = 7 * mat.k_t / m, 7 * mat.gamma_t / m
+    normal = 2 / np.sqrt(2 * mat.k_n / m)
+    bound = (np.sqrt(c * c + 4 * w2) - c) / w2
+    assert bound < normal and bound < 2 / np.sqrt(w2)
+    return bound
+
+
 def test_dt_must_be_positive_and_below_the_stability_bound():
     mat = td.Material()
     with pytest.raises(ValueError, match="dt must be > 0"):
         td.Simulation(mat, dt=0.0)
     with pytest.raises(ValueError, match="dt must be > 0"):
         td.Simulation(mat, dt=-1e-6)
-    bound = td.critical_dt(mat, td.Effects())
+    bound = tangential_bound(TABLE1, TABLE1.radius)               # 3.14e-5 s = t_c / 2.3
+    assert td.critical_dt(mat, td.Effects()) == pytest.approx(bound, rel=1e-12)
     with pytest.raises(ValueError, match=r"past the stability bound .* tangential mode"):
-        td.Simulation(mat, dt=1.01 * bound)
-    td.Simulation(mat, dt=0.99 * bound)
+        td.Simulation(mat, dt=1.001 * bound)
+    td.Simulation(mat, dt=0.999 * bound)
 
 
 def test_dt_is_checked_against_the_smallest_grain():
+    """The bound scales as R^(3/2): a 0.5 mm grain among 1 mm ones sets it."""
     mat = td.Material()
-    dt = 0.9 * td.critical_dt(mat, td.Effects())
-    sim = td.Simulation(mat, dt=dt)
-    sim.add_particles([[0, 0, 0], [0.01, 0, 0]], radius=[1e-3, 0.5e-3])
-    with pytest.raises(ValueError, match="radius 0.0005"):
-        sim.step(1)
+    small = tangential_bound(TABLE1, 0.5e-3)
+    assert small == pytest.approx(tangential_bound(TABLE1, 1e-3) * 0.5**1.5, rel=1e-2)
+    for dt, refused in [(1.001 * small, True), (0.999 * small, False)]:
+        sim = td.Simulation(mat, dt=dt)
+        sim.add_particles([[0, 0, 0], [0.01, 0, 0]], radius=[1e-3, 0.5e-3])
+        if refused:
+            with pytest.raises(ValueError, match="radius 0.0005"):
+                sim.step(1)
+        else:
+            sim.step(1)
 
 
 def test_precision_and_periodic_are_checked():
