@@ -4,7 +4,9 @@ Phases, each as a kernel of its own over the same fields the step uses:
 pair + wall loads (phase 1 of a step), gather + update (phase 2), the
 rebuild, an empty kernel launch, and one empty parallel loop handed to
 Taichi's thread pool. Then the step as it runs (``Simulation.step``), with
-its rebuilds per 1000 steps. Medians of ``--repeats`` rounds.
+its rebuilds per 1000 steps. Medians of ``--repeats`` rounds. Last, a roofline
+estimate (:mod:`taichi_dem.bench.roofline`): the machine's measured ceilings, the
+work per particle-step of each scene, and how far each phase is from its bound.
 
     taichi-dem bench profile --threads 1
     taichi-dem bench profile --threads 2
@@ -17,7 +19,7 @@ import taichi as ti
 import taichi_dem as td
 from taichi_dem import stepping
 
-from . import dense_bed, drum_effects, positive_int
+from . import dense_bed, drum_effects, positive_int, roofline
 
 
 def _scenes(mat, n_bed):
@@ -64,6 +66,7 @@ def run(args):
     print("| scene | workers | pair + wall loads | gather + update | rebuild | step (as run) | "
           "rebuilds / 1000 steps | particle-steps/s |")
     print("|---|---|---|---|---|---|---|---|")
+    measured = []
     for name, sim in _scenes(mat, args.n):
         sim.step(200)
 
@@ -92,5 +95,34 @@ def run(args):
         rebuilds = 1000 * (sim.rebuilds - r0) / (sim.steps - s0)
         print(f"| {name} | {sim._team.workers} | {t_loads:.0f} | {t_update:.0f} | {t_rebuild:.0f} | "
               f"{t_step:.0f} | {rebuilds:.1f} | {n / t_step * 1e6:.3e} |", flush=True)
+        listed = float(sim.pool.count.to_numpy().sum()) / n
+        measured.append((name, n, listed, sim.touching_pairs() / n, t_loads, t_update, t_step, sim._team.workers))
     print(f"\nempty kernel launch: {_per_call_us(empty, 2000, args.repeats):.1f} us; one parallel loop "
           f"handed to Taichi's thread pool: {_per_call_us(one_parallel_loop, 2000, args.repeats):.1f} us")
+    _print_roofline(measured)
+
+
+def _print_roofline(measured):
+    """The bound of each scene's step and phases against the measured ceilings."""
+    threads = max(m[-1] for m in measured)
+    ceil = roofline.ceilings(threads)
+    print(f"\nroofline, {threads} thread(s): scalar f64 {ceil['flop/s']:.2e} flop/s, copy "
+          f"{ceil['cache B/s'] / 1e9:.1f} GB/s in cache, {ceil['memory B/s'] / 1e9:.1f} GB/s from memory")
+    print("\n| scene | pairs listed / touching per grain | flops / p-s | bytes / p-s | bound [us/step] "
+          "(flops, cache) | step / bound | loads / its bound | update / its bound |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, n, listed, touching, t_loads, t_update, t_step, workers in measured:
+        flops, nbytes = roofline.work_per_particle_step(listed, touching)
+        # a one-worker scene runs on one thread: its ceiling is one thread's
+        share = workers / threads
+        bound = n * max(flops / (ceil["flop/s"] * share), nbytes / ceil["cache B/s"]) * 1e6
+        f_loads = n * (touching * (roofline.FLOPS_LISTED + roofline.FLOPS_TOUCHING)
+                       + (listed - touching) * roofline.FLOPS_LISTED + 9)
+        f_update = n * (touching * roofline.FLOPS_GATHER + roofline.FLOPS_GRAIN - 9)
+        b_loads = n * (listed * roofline.BYTES_LISTED + touching * roofline.BYTES_TOUCHING + 0.5 * roofline.BYTES_GRAIN)
+        b_update = n * (touching * roofline.BYTES_GATHER + 0.5 * roofline.BYTES_GRAIN)
+        # the phase kernels run as Taichi loops on every thread
+        bound_loads = max(f_loads / ceil["flop/s"], b_loads / ceil["cache B/s"]) * 1e6
+        bound_update = max(f_update / ceil["flop/s"], b_update / ceil["cache B/s"]) * 1e6
+        print(f"| {name} | {listed:.2f} / {touching:.2f} | {flops:.0f} | {nbytes:.0f} | {bound:.0f} | "
+              f"{t_step / bound:.1f} | {t_loads / bound_loads:.1f} | {t_update / bound_update:.1f} |")

@@ -1,0 +1,95 @@
+"""A roofline estimate for a step: what the machine can do, and what a particle-step asks of it.
+
+Ceilings, measured with Taichi kernels on the threads Taichi was given:
+
+* f64 arithmetic: eight independent multiply-add chains per iteration (the step's
+  kernels are scalar code: this is the ceiling that code can reach, not the
+  vector peak);
+* memory: a parallel copy of an f64 field of 32 MiB (in cache on most servers)
+  and of 512 MiB (twice that in all: main memory), counting the bytes read and written.
+
+Work per particle-step, counted by hand from ``contacts/response.py``,
+``laws/`` and ``stepping.py`` for the full model (normal, tangential, rolling
+sds) in f64, one sqrt or division counted as one operation:
+
+* a listed pair that does not touch: separation (minimum image), distance,
+  compare: ~18 flops; reads the partner's position and radius (32 B);
+* a touching pair, evaluated once: ~213 flops (geometry 38, normal 13,
+  tangential 81, rolling 63, sums 18); reads the partner's velocity and spin
+  and both histories, writes both histories, the pair's force and partner
+  torque and its touching flag: ~196 B beyond the listed pair's;
+* the partner's side of a touching pair in the gather: 6 flops, 52 B (slot
+  index, force, torque);
+* the grain itself: walls (a plane: 9 flops), update, flags: ~90 flops; reads
+  and writes its state, loads and build position: ~340 B.
+
+The bound is max(flops / flop ceiling, bytes / bandwidth); the gap to it is
+the step's time over the bound.
+"""
+import time
+
+import numpy as np
+import taichi as ti
+
+FLOPS_LISTED, BYTES_LISTED = 18, 32
+FLOPS_TOUCHING, BYTES_TOUCHING = 213, 196
+FLOPS_GATHER, BYTES_GATHER = 6, 52
+FLOPS_GRAIN, BYTES_GRAIN = 90, 340
+_CHAINS = 8
+_CHUNK = 512            # Taichi's CPU chunk: one task per 512 iterations
+
+
+def work_per_particle_step(listed_per_grain: float, touching_per_grain: float) -> tuple:
+    """(flops, bytes) of one particle-step, for pairs per grain counted once per pair."""
+    flops = (listed_per_grain - touching_per_grain) * FLOPS_LISTED + touching_per_grain * (
+        FLOPS_LISTED + FLOPS_TOUCHING + FLOPS_GATHER) + FLOPS_GRAIN
+    nbytes = listed_per_grain * BYTES_LISTED + touching_per_grain * (BYTES_TOUCHING + BYTES_GATHER) + BYTES_GRAIN
+    return flops, nbytes
+
+
+def flop_ceiling(threads: int, iterations: int = 20_000_000) -> float:
+    """Scalar f64 multiply-add rate [flop/s] of ``threads`` threads."""
+    out = ti.field(ti.f64, threads * _CHUNK)
+
+    @ti.kernel
+    def fma(k: ti.i32):
+        for t in range(threads * _CHUNK):
+            if t % _CHUNK == 0:                     # one task per thread
+                acc = ti.Vector([1.0 + 1e-3 * (t + c) for c in ti.static(range(_CHAINS))], dt=ti.f64)
+                for _ in range(k):
+                    acc = acc * 0.9999999 + 1e-7
+                out[t] = acc.sum()
+
+    fma(10)
+    ti.sync()
+    t0 = time.perf_counter()
+    fma(iterations)
+    ti.sync()
+    return 2.0 * _CHAINS * iterations * threads / (time.perf_counter() - t0)
+
+
+def bandwidth(megabytes: int, repeats: int = 5) -> float:
+    """Copy rate [bytes/s] (read + write) of an f64 field of ``megabytes`` MiB, best of repeats."""
+    n = megabytes * 2**20 // 8
+    a = ti.field(ti.f64, n)
+    b = ti.field(ti.f64, n)
+
+    @ti.kernel
+    def copy():
+        for i in range(n):
+            b[i] = a[i]
+
+    copy()
+    ti.sync()
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        copy()
+        ti.sync()
+        best = min(best, time.perf_counter() - t0)
+    return 2.0 * n * 8 / best
+
+
+def ceilings(threads: int) -> dict:
+    """The measured ceilings: f64 flop/s, and copy bandwidth in cache and in main memory."""
+    return {"flop/s": flop_ceiling(threads), "cache B/s": bandwidth(32), "memory B/s": bandwidth(512)}
