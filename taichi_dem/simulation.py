@@ -6,6 +6,8 @@ rolling model, gravity, walls, periodic axes) is a compile-time ``ti.static``
 branch that is never compiled and whose fields are never allocated.
 """
 
+import weakref
+
 import numpy as np
 import taichi as ti
 
@@ -23,6 +25,7 @@ from .walls import WALL_TYPES, Drum, WallSet
 from .workers import WorkerTeam, team_size
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
+_LIVE = weakref.WeakSet()     # every Simulation made in this process (for destroy_all)
 _SCALARS = CONTACT_COEFFICIENTS + ("dt", "half_skin_sq")
 MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
 
@@ -37,6 +40,12 @@ def _check_wall_material(wall_material, grains):
                 f"wall material: {name} = {value!r} does not apply to a wall (a wall's material "
                 f"gives only its contact coefficients {', '.join(CONTACT_COEFFICIENTS)}); leave "
                 f"{name} at the grains' value {getattr(grains, name)!r}")
+
+
+def destroy_all():
+    """Destroy every simulation of this process (see :meth:`Simulation.destroy`)."""
+    for sim in list(_LIVE):
+        sim.destroy()
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -95,6 +104,7 @@ class Simulation:
         self._drum_turn: dict = {}     # per drum: (angle [rad], step) when its speed was last set
         self._chunks: list = []
         self._built = False
+        _LIVE.add(self)
         self._resuming = False        # set by checkpoint.load: no start-up checks on a continued state
         self.steps = 0
         self.rebuilds = 0
@@ -205,6 +215,8 @@ class Simulation:
         """Allocate the fields and build the neighbour lists (done by the first step)."""
         if self._built:
             return
+        if getattr(self, "_destroyed", False):
+            raise RuntimeError("this simulation was destroyed: its fields are gone")
         n = self.n_particles
         if n == 0:
             raise ValueError("add_particles before stepping: the simulation has no grains")
@@ -320,6 +332,20 @@ class Simulation:
         for name, values in wall_history.items():
             getattr(self._wall_set, name).from_numpy(values)
         self._rebuild(save_old=False)
+
+    def destroy(self):
+        """Free the simulation's fields (Taichi memory and SNode trees); it cannot step after.
+
+        Taichi's CPU runtime holds at most 512 field trees at once (a simulation uses up to
+        five), and fields are otherwise kept until the process ends: a script or sweep that
+        builds many simulations in one process should destroy each one it is done with."""
+        if not self._built:
+            return
+        for holder in (self.pool, self.grid, self._wall_set._params, self._coef_group, self._group):
+            if holder is not None:
+                holder.destroy()
+        self._built = False
+        self._destroyed = True
 
     def save(self, path: str):
         """Write the full state (grains, walls and their motion, effects, material, time,
