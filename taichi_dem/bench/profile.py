@@ -106,7 +106,7 @@ def _print_roofline(measured):
     """The bound of each scene's step and phases against the measured ceilings."""
     threads = max(m[-1] for m in measured)
     ceil = roofline.ceilings(threads)
-    print(f"\nroofline, {threads} thread(s): scalar f64 {ceil['flop/s']:.2e} flop/s, copy "
+    print(f"\nroofline, {threads} thread(s): f64 multiply-add {ceil['flop/s']:.2e} flop/s, copy "
           f"{ceil['cache B/s'] / 1e9:.1f} GB/s in cache, {ceil['memory B/s'] / 1e9:.1f} GB/s from memory")
     print("\n| scene | pairs listed / touching per grain | flops / p-s | bytes / p-s | bound [us/step] "
           "(flops, cache) | step / bound | loads / its bound | update / its bound |")

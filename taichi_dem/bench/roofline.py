@@ -2,9 +2,9 @@
 
 Ceilings, measured with Taichi kernels on the threads Taichi was given:
 
-* f64 arithmetic: eight independent multiply-add chains per iteration (the step's
-  kernels are scalar code: this is the ceiling that code can reach, not the
-  vector peak);
+* f64 arithmetic: eight independent multiply-add chains per iteration (LLVM
+  may pack them into one vector register, so this can be the vector peak; the
+  step's kernels are mostly scalar code and cannot reach it);
 * memory: a parallel copy of an f64 field of 32 MiB (in cache on most servers)
   and of 512 MiB (twice that in all: main memory), counting the bytes read and written.
 
@@ -48,7 +48,7 @@ def work_per_particle_step(listed_per_grain: float, touching_per_grain: float) -
 
 
 def flop_ceiling(threads: int, iterations: int = 20_000_000) -> float:
-    """Scalar f64 multiply-add rate [flop/s] of ``threads`` threads."""
+    """f64 multiply-add rate [flop/s] of ``threads`` threads (vectorised where LLVM packs the chains)."""
     out = ti.field(ti.f64, threads * _CHUNK)
 
     @ti.kernel
