@@ -17,24 +17,19 @@ def run(mat, fx, steps=200):
     return sim
 
 
-def test_sds_rolling_with_zero_coefficients_equals_no_rolling():
+@pytest.mark.parametrize("on, off, zero", [
+    ({"rolling": "sds"}, {"rolling": None}, {"k_r": 0.0, "gamma_r": 0.0, "mu_r": 0.0}),
+    ({"twisting": "sds"}, {"twisting": None}, {"k_tw": 0.0, "gamma_tw": 0.0, "mu_tw": 0.0}),
+])
+def test_an_effect_with_zero_coefficients_equals_the_effect_off(on, off, zero):
     mat = td.Material()
-    zero = dataclasses.replace(mat, k_r=0.0, gamma_r=0.0, mu_r=0.0)
-    a = run(zero, td.Effects(rolling="sds")).snapshot()
-    b = run(mat, td.Effects(rolling=None)).snapshot()
+    a = run(dataclasses.replace(mat, **zero), td.Effects(**on)).snapshot()
+    b = run(mat, td.Effects(**off)).snapshot()
     for key in ("position", "velocity", "angular_velocity"):
         np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-15)
-
-
-def test_twisting_with_zero_coefficients_equals_no_twisting():
-    mat = td.Material()
-    zero = dataclasses.replace(mat, k_tw=0.0, gamma_tw=0.0, mu_tw=0.0)
-    a = run(zero, td.Effects(twisting="sds")).snapshot()
-    b = run(mat, td.Effects(twisting=None)).snapshot()
-    for key in ("position", "velocity", "angular_velocity"):
-        np.testing.assert_allclose(a[key], b[key], rtol=1e-12, atol=1e-15)
-    twisted = run(mat, td.Effects(twisting="sds")).snapshot()["angular_velocity"]
-    assert not np.allclose(twisted, b["angular_velocity"], rtol=1e-9, atol=0)
+    # and with its coefficients the effect does change the motion
+    changed = run(mat, td.Effects(**on)).snapshot()["angular_velocity"]
+    assert not np.allclose(changed, b["angular_velocity"], rtol=1e-9, atol=0)
 
 
 def test_disabled_effects_allocate_no_history():
