@@ -21,6 +21,12 @@ import taichi as ti
 SERIAL_BELOW_FEW_THREADS = 4096     # up to 2 CPU threads
 SERIAL_BELOW_MANY_THREADS = 512     # more CPU threads (not measured: the old threshold)
 
+# On the CPU, scenes of at least this many grains step on one worker per thread
+# (taichi_dem.workers). The workers meet at a spinning barrier (0.2-0.35 us a meeting
+# here), so with the grains in cell order even the 928-grain periodic drum gains:
+# 7.3e6 particle-steps/s on one worker, 1.06e7-1.18e7 on two. Not measured below that.
+WORKERS_FROM = 512
+
 ARCHS = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
 
 

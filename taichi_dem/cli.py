@@ -81,7 +81,7 @@ def info() -> str:
     import taichi as ti
 
     import taichi_dem as td
-    from .backend import is_initialized, serial_below
+    from .backend import WORKERS_FROM, is_initialized, serial_below
     from .render import ggui
     from importlib.metadata import PackageNotFoundError, version
     try:
@@ -105,7 +105,8 @@ def info() -> str:
         f"taichi     {'.'.join(map(str, ti.__version__))}",
         f"arch       {cfg.arch.name} (asked for: {requested}; "
         f"set TAICHI_DEM_ARCH=gpu or td.init(arch='gpu') for a GPU)",
-        f"threads    {threads}" + (f"; scenes of up to {serial_below()} grains run serially" if on_cpu else ""),
+        f"threads    {threads}" + (f"; scenes of fewer than {WORKERS_FROM} grains step on one worker, "
+                                f"up to {serial_below()} rebuild serially" if on_cpu else ""),
         "renderer   " + ("ggui (Vulkan, offscreen)" if ggui.available() else
                          "software (no working Vulkan for GGUI: apt-get install mesa-vulkan-drivers)"),
     ]

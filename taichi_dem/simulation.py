@@ -11,7 +11,7 @@ import weakref
 import numpy as np
 import taichi as ti
 
-from . import backend, stepping, timestep
+from . import backend, reorder, stepping, timestep
 from .backend import serial_below
 from ._validate import choice, count, finite_vector, points, real
 from .contacts.grid import HashGrid
@@ -71,6 +71,10 @@ class Simulation:
         origin: point [m] the fields store positions relative to (default: the
             centroid of the grains at the first step). Snapshots and walls use
             world coordinates; the offset keeps f32 precise far from (0, 0, 0).
+        sort_every: steps between renewals of the grains' order in memory
+            (cell order, :mod:`taichi_dem.reorder`; also done at the first
+            step); ``0`` keeps them in the order they were added. Snapshots,
+            checkpoints and errors always use the order they were added in.
 
     Walls and grains may be added in any order before the first ``step``;
     the fields are allocated and the kernels compiled then.
@@ -78,7 +82,8 @@ class Simulation:
 
     def __init__(self, material: Material | None = None, effects: Effects | None = None,
                  dt: float | None = None, precision: str = "f64", periodic=None,
-                 skin: float | None = None, contacts_per_grain: int = 8, origin=None):
+                 skin: float | None = None, contacts_per_grain: int = 8, origin=None,
+                 sort_every: int = 10000):
         material = Material() if material is None else material
         effects = Effects() if effects is None else effects
         if not isinstance(material, Material):
@@ -99,6 +104,7 @@ class Simulation:
         self.contacts_per_grain = count("contacts_per_grain", contacts_per_grain)
         if self.contacts_per_grain < 1:
             raise ValueError("contacts_per_grain must be >= 1")
+        self.sort_every = count("sort_every", sort_every)
         self.walls: list = []
         self._drum_speed: dict = {}
         self._drum_turn: dict = {}     # per drum: (angle [rad], step) when its speed was last set
@@ -228,6 +234,13 @@ class Simulation:
         self.origin = np.asarray(self.origin_request if self.origin_request is not None else pos.mean(axis=0))
         timestep.check_dt(self.dt, self.material, self.effects, radius=r_min, walls=self._wall_materials())
         self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
+        self._cell_size = 2.0 * r_max + self.skin
+        self._periodic_axes = tuple(axis in (self.periodic_spec or {}) for axis in "xyz")
+        # grains in cell order (a resumed run gets its saved order from the checkpoint)
+        self._ids = np.arange(n)            # field index k holds the grain added as _ids[k]
+        if self.sort_every and not self._resuming:
+            self._ids = reorder.cell_order(pos, self._cell_size, self._periodic_axes)
+            pos, vel, spin, angle, rad = (a[self._ids] for a in (pos, vel, spin, angle, rad))
         self.real = PRECISIONS[self.precision]
         self._on_cpu = backend.on_cpu()
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
@@ -263,12 +276,12 @@ class Simulation:
             flag[None] = 0
         self._team.reset()
         self._serial = n <= serial_below()
-        self.grid = HashGrid(n, 2.0 * r_max + self.skin, self.skin, self.periodic, self.real, self._serial)
+        self.grid = HashGrid(n, self._cell_size, self.skin, self.periodic, self.real, self._serial)
         self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
         self._built = True
         self._rebuild(save_old=True)
         if not self._resuming:
-            warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic)
+            warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic, ids=self._ids)
 
     def _coef_row(self, material, own: list) -> int:
         """Row of ``material`` in the coefficient field (0: None, the grains'), adding it."""
@@ -282,7 +295,7 @@ class Simulation:
     @staticmethod
     def _workers_for(n: int) -> int:
         """CPU workers for n grains: one per thread, one for scenes too small to share."""
-        return 1 if n <= serial_below() else team_size(backend.cpu_threads())
+        return 1 if n < backend.WORKERS_FROM else team_size(backend.cpu_threads())
 
     def _write_coefficients(self):
         """Row 0: the grains' coefficients; row m > 0: a wall's own material's. Every row
@@ -333,6 +346,33 @@ class Simulation:
             getattr(self._wall_set, name).from_numpy(values)
         self._rebuild(save_old=False)
 
+    def _sort(self):
+        """Put the grains back in cell order (fields, wall histories, pair lists with their
+        history), then rebuild the lists."""
+        n = self.n_particles
+        perm = reorder.cell_order(self.state.position.to_numpy()[:n], self._cell_size,
+                                  self._periodic_axes)
+        if np.array_equal(perm, np.arange(n)):
+            self._rebuild()
+            return
+        for name in ParticleState.FIELDS:
+            field = getattr(self.state, name)
+            field.from_numpy(field.to_numpy()[perm])
+        present = [h for h in ContactPool.HISTORIES if getattr(self.pool, h) is not None]
+        wall_history = {h: getattr(self._wall_set, h).to_numpy()[perm] for h in ContactPool.HISTORIES
+                        if getattr(self._wall_set, h) is not None}
+        count_, partner, history = reorder.permute_pairs(
+            self.pool.count.to_numpy(), self.pool.partner.to_numpy(),
+            {h: getattr(self.pool, h).to_numpy() for h in present}, perm)
+        self._ids = self._ids[perm]
+        self._restore_contacts(count_, partner, history, wall_history)
+
+    def _user_order(self, values):
+        """``values`` per field index, in the order the grains were added."""
+        out = np.empty_like(values)
+        out[self._ids] = values
+        return out
+
     def destroy(self):
         """Free the simulation's fields (Taichi memory and SNode trees); it cannot step after.
 
@@ -366,8 +406,11 @@ class Simulation:
         self.build()
         remaining = n
         while remaining > 0:
+            batch = min(remaining, MAX_STEPS_PER_LAUNCH)
+            if self.sort_every:     # stop at the next multiple of sort_every, whatever the rebuilds
+                batch = min(batch, self.sort_every - self.steps % self.sort_every)
             if self._on_cpu:
-                code = stepping.advance_workers(self, self.pool, min(remaining, MAX_STEPS_PER_LAUNCH))
+                code = stepping.advance_workers(self, self.pool, batch)
                 if code < 0:
                     raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
                                        "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
@@ -378,11 +421,13 @@ class Simulation:
             remaining -= done
             if code & stepping.NONFINITE:
                 self._raise_nonfinite()
-            if code & stepping.REBUILD:
+            if self.sort_every and self.steps % self.sort_every == 0:
+                self._sort()
+            elif code & stepping.REBUILD:
                 self._rebuild()
 
     def _raise_nonfinite(self):
-        i = int(self._bad_grain[None])
+        i = int(self._ids[int(self._bad_grain[None])])
         snap = self.snapshot()
         bad = [q for q in ("position", "velocity", "angular_velocity", "force", "torque")
                if not np.all(np.isfinite(snap[q][i]))]
@@ -424,4 +469,4 @@ class Simulation:
             return {"position": pos, "velocity": vel, "angular_velocity": spin, "angle": angle, "radius": rad}
         snap = self.state.to_numpy()
         snap["position"] += self.origin
-        return snap
+        return {name: self._user_order(values) for name, values in snap.items()}

@@ -35,10 +35,11 @@ def check_inside_walls(walls, position, radius, tolerance=0.01):
                              "every grain must start inside the walls")
 
 
-def warn_initial_overlaps(pool, snap, periodic, threshold=0.01):
+def warn_initial_overlaps(pool, snap, periodic, threshold=0.01, ids=None):
     """Warn when listed pairs overlap by more than ``threshold`` of the smaller radius.
 
-    ``snap``: the state in the fields' coordinates; ``periodic``: the Periodic object.
+    ``snap``: the state in the fields' coordinates and order; ``periodic``: the Periodic
+    object; ``ids``: the grains' indices as added, per field index (names them in the warning).
     """
     count = pool.count.to_numpy()
     if not count.any():
@@ -54,7 +55,8 @@ def warn_initial_overlaps(pool, snap, periodic, threshold=0.01):
     r = snap["radius"]
     ratio = (r[i] + r[j] - np.linalg.norm(d, axis=1)) / np.minimum(r[i], r[j])
     worst = int(np.argmax(ratio))
+    names = np.arange(len(r)) if ids is None else ids
     if ratio[worst] > threshold:
         warnings.warn(f"{int((ratio > threshold).sum())} pairs of grains start overlapping by more than "
-                      f"{threshold:.0%} of the smaller radius (worst: grains {i[worst]} and {j[worst]}, "
+                      f"{threshold:.0%} of the smaller radius (worst: grains {names[i[worst]]} and {names[j[worst]]}, "
                       f"{ratio[worst]:.1%}); they will be pushed apart violently", stacklevel=4)

@@ -18,6 +18,10 @@ from .fields import FieldGroup
 class ParticleState:
     """The changing arrays of N grains; ``real`` is ti.f32 or ti.f64."""
 
+    # the fields that hold a grain's state between steps (position_at_build is set by each rebuild)
+    FIELDS = ("position", "velocity", "angular_velocity", "angle", "radius", "inv_mass", "inv_inertia",
+              "force", "torque")
+
     def __init__(self, group: FieldGroup, n: int, real):
         self.n = n
         self.real = real

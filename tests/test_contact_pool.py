@@ -114,7 +114,7 @@ def test_incoming_lists_are_the_inverse_of_the_partner_lists():
 
 
 def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
-    """Small scenes step on one CPU worker (backend.serial_below); larger ones split the
+    """Small scenes step on one CPU worker (backend.WORKERS_FROM); larger ones split the
     grains between workers that meet at a barrier (taichi_dem.workers), and the rebuild runs
     parallel loops. The same scene with the serial threshold at 0 must give the one-worker
     trajectory to the bit (each grain's arithmetic is the same; the rebuild's atomics only
@@ -134,6 +134,7 @@ def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
     effects = td.Effects(tangential=True, rolling="sds", gravity=None)
     serial, a = run(effects)
     monkeypatch.setattr(simulation, "serial_below", lambda: 0)
+    monkeypatch.setattr(backend, "WORKERS_FROM", 0)
     parallel, b = run(effects)
     assert not parallel._serial and parallel.pool.capacity > 2 and parallel.rebuilds > 2
     assert serial._team.workers == 1

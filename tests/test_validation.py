@@ -148,7 +148,8 @@ def test_a_run_that_goes_non_finite_stops_at_once_naming_step_grain_and_quantity
     k = sim.add_wall(drum)
     sim.add_particles([[0, 0, -0.008], [0.003, 0, -0.008], [-0.003, 0, -0.008]])
     sim.step(5)
-    sim.state.velocity[2] = [float("nan"), 0.0, 0.0]           # a corrupted state
+    slot = int(np.flatnonzero(sim._ids == 2)[0])              # grain 2's place in the fields
+    sim.state.velocity[slot] = [float("nan"), 0.0, 0.0]       # a corrupted state
     with pytest.raises(td.NonFiniteStateError, match=r"at step 6 .* grain 2 has non-finite position, velocity"):
         sim.step(10)
     assert sim.steps == 6

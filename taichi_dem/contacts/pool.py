@@ -36,6 +36,8 @@ from ..fields import FieldGroup
 class ContactPool:
     """Half lists of fixed ``capacity`` per grain, with history and load fields."""
 
+    HISTORIES = ("xi_t", "theta_r", "theta_tw")     # per-slot history fields (None when off)
+
     def __init__(self, n: int, capacity: int, real, effects):
         self.n = n
         self.capacity = capacity

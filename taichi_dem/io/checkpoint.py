@@ -3,7 +3,8 @@
 What is saved: the configuration (material, effects, dt, precision, periodic
 box, skin, origin, walls, the drums' speeds and angles, step count) as JSON,
 the grain fields in the simulation's own precision (positions relative to
-its origin, so nothing is rounded), the contact lists with their history,
+its origin, so nothing is rounded) in their order in memory with the
+indices the grains were added as, the contact lists with their history,
 and the wall-contact histories. Loading rebuilds the neighbour lists from the
 saved positions and carries the saved histories into them. Forces sum only
 touching pairs, in partner order, whatever the rebuild schedule, so a resumed
@@ -16,11 +17,14 @@ import json
 
 import numpy as np
 
+from ..contacts.pool import ContactPool
+from ..state import ParticleState
 from .atomic import atomic_path
 
+_HISTORIES = ContactPool.HISTORIES
+_STATE = ParticleState.FIELDS
+
 FORMAT = "taichi_dem checkpoint 1"
-_HISTORIES = ("xi_t", "theta_r", "theta_tw")
-_STATE = ("position", "velocity", "angular_velocity", "angle", "radius", "inv_mass", "inv_inertia", "force", "torque")
 
 
 def _wall_dict(wall) -> dict:
@@ -40,9 +44,10 @@ def save(sim, path: str):
         "drum_speed": {str(k): v for k, v in sim._drum_speed.items()},
         "drum_angle": {str(k): sim.drum_angle(k) for k in sim._drum_turn},
         "drum_turn": {str(k): list(v) for k, v in sim._drum_turn.items()},
-        "steps": sim.steps, "rebuilds": sim.rebuilds,
+        "steps": sim.steps, "rebuilds": sim.rebuilds, "sort_every": sim.sort_every,
     }
     arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in _STATE}
+    arrays["state_ids"] = sim._ids
     pool = sim.pool
     arrays["pool_count"] = pool.count.to_numpy()
     arrays["pool_partner"] = pool.partner.to_numpy()
@@ -72,7 +77,8 @@ def load(path: str):
     periodic = None if cfg["periodic"] is None else {k: tuple(v) for k, v in cfg["periodic"].items()}
     sim = Simulation(Material(**cfg["material"]), Effects(**effects), dt=cfg["dt"],
                      precision=cfg["precision"], periodic=periodic, skin=cfg["skin"],
-                     contacts_per_grain=cfg["capacity"], origin=cfg["origin"])
+                     contacts_per_grain=cfg["capacity"], origin=cfg["origin"],
+                     sort_every=cfg.get("sort_every", 0))
     kinds = {"PlaneWall": PlaneWall, "Drum": Drum}
     for w in cfg["walls"]:
         w = dict(w)
@@ -87,6 +93,7 @@ def load(path: str):
                       radius=state["radius"].astype(np.float64))
     sim._resuming = True
     sim.build()
+    sim._ids = data["state_ids"] if "state_ids" in data else np.arange(len(state["radius"]))
     for name in _STATE:
         getattr(sim.state, name).from_numpy(state[name])
     sim._restore_contacts(data["pool_count"], data["pool_partner"],
