@@ -73,7 +73,8 @@ class Simulation:
             world coordinates; the offset keeps f32 precise far from (0, 0, 0).
         sort_every: steps between renewals of the grains' order in memory
             (cell order, :mod:`taichi_dem.reorder`; also done at the first
-            step); ``0`` keeps them in the order they were added. Snapshots,
+            step; off the CPU at the first step only); ``0`` keeps them in
+            the order they were added. Snapshots,
             checkpoints and errors always use the order they were added in.
 
     Walls and grains may be added in any order before the first ``step``;
@@ -271,10 +272,10 @@ class Simulation:
             self._wall_set.set_omega(self._drum_order[k], omega)
         self.periodic.load()
         self._write_coefficients()
-        self._bad_grain[None] = n
-        for flag in (self._rebuild_flag, self._steps_done):
-            flag[None] = 0
-        self._team.reset()
+        self._reset_flags()
+        # renew the order during the run on the CPU only: on Vulkan, writing a grain field from
+        # the host (as a re-sort does) has overwritten the step flags of its field tree
+        self._resort_every = self.sort_every if self._on_cpu else 0
         self._serial = n <= serial_below()
         self.grid = HashGrid(n, self._cell_size, self.skin, self.periodic, self.real, self._serial)
         self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
@@ -282,6 +283,13 @@ class Simulation:
         self._rebuild(save_old=True)
         if not self._resuming:
             warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic, ids=self._ids)
+
+    def _reset_flags(self):
+        """Clear the step flags (after the fields were written from the host: see build)."""
+        self._bad_grain[None] = self.n_particles
+        for flag in (self._rebuild_flag, self._steps_done):
+            flag[None] = 0
+        self._team.reset()
 
     def _coef_row(self, material, own: list) -> int:
         """Row of ``material`` in the coefficient field (0: None, the grains'), adding it."""
@@ -407,8 +415,8 @@ class Simulation:
         remaining = n
         while remaining > 0:
             batch = min(remaining, MAX_STEPS_PER_LAUNCH)
-            if self.sort_every:     # stop at the next multiple of sort_every, whatever the rebuilds
-                batch = min(batch, self.sort_every - self.steps % self.sort_every)
+            if self._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
+                batch = min(batch, self._resort_every - self.steps % self._resort_every)
             if self._on_cpu:
                 code = stepping.advance_workers(self, self.pool, batch)
                 if code < 0:
@@ -421,7 +429,7 @@ class Simulation:
             remaining -= done
             if code & stepping.NONFINITE:
                 self._raise_nonfinite()
-            if self.sort_every and self.steps % self.sort_every == 0:
+            if self._resort_every and self.steps % self._resort_every == 0:
                 self._sort()
             elif code & stepping.REBUILD:
                 self._rebuild()

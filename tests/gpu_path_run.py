@@ -21,7 +21,9 @@ mat = td.Material()
 fx = td.Effects(tangential=True, rolling="sds", gravity=(0.0, 0.0, -9.81))
 drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.012, length=0.006, angular_velocity=0.0)
 r = radii(120, mat.radius, spread=0.1, seed=3)
-sim = td.Simulation(td.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 20, radius=float(r.min())))
+# grains in cell order from the first step on both; re-sorting during the run is CPU-only
+sim = td.Simulation(td.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 20, radius=float(r.min())),
+                    sort_every=10**9)
 wall = sim.add_wall(drum)
 sim.add_particles(fill_drum(drum, r, (0.0, 0.0, -9.81), seed=3), radius=r)
 sim.step(int(0.2 / sim.dt))                 # settle for 200 ms (at 80 ms the lattice is still collapsing)

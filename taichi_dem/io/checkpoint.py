@@ -96,6 +96,8 @@ def load(path: str):
     sim._ids = data["state_ids"] if "state_ids" in data else np.arange(len(state["radius"]))
     for name in _STATE:
         getattr(sim.state, name).from_numpy(state[name])
+    sim.periodic.load()          # on Vulkan the host writes above have overwritten the tree's
+    sim._reset_flags()           # other fields: write the box and the flags again
     sim._restore_contacts(data["pool_count"], data["pool_partner"],
                           {h: data[f"pool_{h}"] for h in _HISTORIES if f"pool_{h}" in data},
                           {h: data[f"wall_{h}"] for h in _HISTORIES if f"wall_{h}" in data})
