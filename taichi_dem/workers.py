@@ -10,9 +10,9 @@ Here a launch starts ``W`` workers, one per thread. Worker ``w`` owns the
 contiguous grains ``[w N / W, (w + 1) N / W)`` for the whole launch and runs
 the phases of every step on them serially; the workers meet at a spinning
 barrier between phases. Each grain's arithmetic is the same whatever ``W``,
-so runs are bitwise identical for any number of workers. Grains stored in
-spatial order (as fills and beds are) make the owned ranges domains, like
-MPI ranks', and little crosses between the cores.
+so runs are bitwise identical for any number of workers. The grains are kept
+in cell order (:mod:`taichi_dem.reorder`), so the owned ranges are slabs of
+the scene, like MPI ranks' domains, and little crosses between the cores.
 
 The barrier counts arrivals in one integer: the ``g``-th barrier of a launch
 is passed when ``W g`` workers have arrived. A launch that cannot give every
