@@ -411,7 +411,9 @@ def make_simulation(case, position, velocity, spin, radius):
                       limit_damping=case.limit_damping)
     if case.twisting is not None:
         eff_kwargs["twisting"] = case.twisting
-    sim = td.Simulation(material, td.Effects(**eff_kwargs), dt=DT, precision="f64", origin=(0.0, 0.0, 0.0))
+    # sort_every=0: the case writes and reads the histories in the fields by grain index
+    sim = td.Simulation(material, td.Effects(**eff_kwargs), dt=DT, precision="f64", origin=(0.0, 0.0, 0.0),
+                        sort_every=0)
     plane, drum = dict(PLANE), dict(DRUM)
     if case.wall_material:        # wall materials: the grains' with other contact coefficients
         plane["material"] = dataclasses.replace(material, **_wall_coefficients(WALL_MATERIAL))
