@@ -11,7 +11,7 @@ import weakref
 import numpy as np
 import taichi as ti
 
-from . import backend, reorder, stepping, timestep
+from . import backend, reorder, resume, stepping, timestep
 from .backend import serial_below
 from ._validate import choice, count, finite_vector, points, real
 from .contacts.grid import HashGrid
@@ -406,6 +406,17 @@ class Simulation:
         """The simulation saved by ``save(path)``, ready to step."""
         from .io import checkpoint
         return checkpoint.load(path)
+
+    def state_dict(self) -> dict:
+        """``{"config": JSON-able values, "arrays": numpy arrays}``: everything needed to
+        continue this run (see :mod:`taichi_dem.resume`); ``from_state_dict`` resumes it."""
+        return resume.state_dict(self)
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> "Simulation":
+        """The simulation a :meth:`state_dict` describes, ready to step (bit for bit the same
+        continuation as the original's)."""
+        return resume.from_state_dict(state)
 
     # ---------------------------------------------------------------- step
     def step(self, n: int = 1):

@@ -22,6 +22,21 @@ def _check_material(material):
                         f"got {type(material).__name__}")
 
 
+def wall_record(wall) -> dict:
+    """A JSON-able record of ``wall`` (its type and fields, materials as dicts)."""
+    return {"type": type(wall).__name__, **dataclasses.asdict(wall)}
+
+
+def wall_from_record(record: dict):
+    """The wall a :func:`wall_record` describes."""
+    record = dict(record)
+    kind = {cls.__name__: cls for cls in WALL_TYPES}[record.pop("type")]
+    for key in ("material", "end_wall_material"):
+        if record.get(key) is not None:
+            record[key] = Material(**record[key])
+    return kind(**record)
+
+
 @dataclasses.dataclass(frozen=True)
 class PlaneWall:
     """Infinite static plane through ``point`` [m] with unit ``normal`` into the grains.

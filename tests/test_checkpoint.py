@@ -38,6 +38,25 @@ def test_resumed_run_follows_the_uninterrupted_one_bit_for_bit(tmp_path, precisi
     assert a.touching_pairs() == b.touching_pairs() > 0
 
 
+def test_a_state_dict_continues_the_run_bit_for_bit_without_a_file():
+    """Simulation.state_dict() is plain data (JSON-able config, numpy arrays), and
+    Simulation.from_state_dict() continues from it exactly as from a checkpoint file."""
+    import json
+    a, drum = drum_scene("f64")
+    a.step(4000)
+    a.set_drum_speed(drum, 6.0)
+    a.step(700)
+    state = a.state_dict()
+    json.dumps(state["config"])
+    assert all(isinstance(v, np.ndarray) for v in state["arrays"].values())
+    b = td.Simulation.from_state_dict(state)
+    for sim in (a, b):
+        sim.step(900)
+    for key in ("position", "velocity", "angular_velocity", "angle"):
+        np.testing.assert_array_equal(a.snapshot()[key], b.snapshot()[key])
+    assert b.steps == a.steps == 5600 and b.drum_angle(drum) == a.drum_angle(drum)
+
+
 HISTORIES = ("xi_t", "theta_r", "theta_tw")
 
 

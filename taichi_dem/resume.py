@@ -1,0 +1,86 @@
+"""Everything a simulation needs to continue, as plain data: ``state_dict`` and back.
+
+``state_dict(sim)`` is ``{"config": {...}, "arrays": {...}}``: the configuration
+(material, effects, dt, precision, periodic box, skin, origin, walls, the drums'
+speeds and angles, step count, sort interval) as JSON-able values, and the
+arrays: the grain fields in the simulation's own precision and order in memory
+(positions relative to its origin, so nothing is rounded) with the indices the
+grains were added as, the contact lists with their history, and the
+wall-contact histories. ``from_state_dict`` rebuilds the neighbour lists from
+the saved positions and carries the saved histories into them. Forces sum only
+touching pairs, in partner order, whatever the rebuild schedule, so a resumed
+run follows the uninterrupted one bit for bit. :mod:`taichi_dem.io.checkpoint`
+writes the dict to a file.
+"""
+import dataclasses
+
+import numpy as np
+
+from .contacts.pool import ContactPool
+from .material import Effects, Material
+from .state import ParticleState
+from .walls import wall_from_record, wall_record
+
+
+def state_dict(sim) -> dict:
+    """The state of ``sim`` (built first if it was not yet stepped)."""
+    sim.build()
+    config = {
+        "material": dataclasses.asdict(sim.material),
+        "effects": dataclasses.asdict(sim.effects),
+        "dt": sim.dt, "precision": sim.precision, "periodic": sim.periodic_spec,
+        "skin": sim.skin_request, "capacity": sim.pool.capacity, "origin": sim.origin.tolist(),
+        "walls": [wall_record(w) for w in sim.walls],
+        "drum_speed": {str(k): v for k, v in sim._drum_speed.items()},
+        "drum_angle": {str(k): sim.drum_angle(k) for k in sim._drum_turn},
+        "drum_turn": {str(k): list(v) for k, v in sim._drum_turn.items()},
+        "steps": sim.steps, "rebuilds": sim.rebuilds, "sort_every": sim.sort_every,
+    }
+    arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in ParticleState.FIELDS}
+    arrays["state_ids"] = sim._ids
+    pool = sim.pool
+    arrays["pool_count"] = pool.count.to_numpy()
+    arrays["pool_partner"] = pool.partner.to_numpy()
+    for name in ContactPool.HISTORIES:
+        if getattr(pool, name) is not None:
+            arrays[f"pool_{name}"] = getattr(pool, name).to_numpy()
+        if getattr(sim._wall_set, name) is not None:
+            arrays[f"wall_{name}"] = getattr(sim._wall_set, name).to_numpy()
+    return {"config": config, "arrays": arrays}
+
+
+def from_state_dict(state: dict):
+    """A :class:`Simulation` in the state :func:`state_dict` gave, ready to step."""
+    from .simulation import Simulation
+
+    cfg, data = state["config"], state["arrays"]
+    effects = dict(cfg["effects"])
+    if effects["gravity"] is not None:
+        effects["gravity"] = tuple(effects["gravity"])
+    periodic = None if cfg["periodic"] is None else {k: tuple(v) for k, v in cfg["periodic"].items()}
+    sim = Simulation(Material(**cfg["material"]), Effects(**effects), dt=cfg["dt"],
+                     precision=cfg["precision"], periodic=periodic, skin=cfg["skin"],
+                     contacts_per_grain=cfg["capacity"], origin=cfg["origin"],
+                     sort_every=cfg.get("sort_every", 0))
+    for record in cfg["walls"]:
+        sim.add_wall(wall_from_record(record))
+    for k, v in cfg["drum_speed"].items():
+        sim.set_drum_speed(int(k), v)
+    fields = {name: data[f"state_{name}"] for name in ParticleState.FIELDS}
+    sim.add_particles(fields["position"].astype(np.float64) + np.asarray(cfg["origin"]),
+                      radius=fields["radius"].astype(np.float64))
+    sim._resuming = True
+    sim.build()
+    sim._ids = data["state_ids"] if "state_ids" in data else np.arange(len(fields["radius"]))
+    for name in ParticleState.FIELDS:
+        getattr(sim.state, name).from_numpy(fields[name])
+    sim.periodic.load()          # on Vulkan the host writes above have overwritten the tree's
+    sim._reset_flags()           # other fields: write the box and the flags again
+    sim._restore_contacts(data["pool_count"], data["pool_partner"],
+                          {h: data[f"pool_{h}"] for h in ContactPool.HISTORIES if f"pool_{h}" in data},
+                          {h: data[f"wall_{h}"] for h in ContactPool.HISTORIES if f"wall_{h}" in data})
+    sim.steps = cfg["steps"]
+    sim.rebuilds = cfg["rebuilds"]
+    turns = cfg.get("drum_turn") or {k: (v, cfg["steps"]) for k, v in cfg["drum_angle"].items()}
+    sim._drum_turn = {int(k): (float(a), int(s)) for k, (a, s) in turns.items()}
+    return sim
