@@ -14,7 +14,7 @@ import taichi as ti
 from . import backend, reorder, resume, stepping, timestep
 from .backend import serial_below
 from ._validate import choice, count, finite_vector, points, real
-from .contacts.grid import HashGrid
+from .contacts.neighbours import NeighbourList
 from .contacts.pool import ContactPool
 from .fields import FieldGroup
 from .material import CONTACT_COEFFICIENTS, Effects, Material
@@ -114,7 +114,7 @@ class Simulation:
         _LIVE.add(self)
         self._resuming = False        # set by checkpoint.load: no start-up checks on a continued state
         self.steps = 0
-        self.rebuilds = 0
+        self.contacts = None           # the neighbour list (grid + contact pool), made by build
 
     # ---------------------------------------------------------------- set-up
     def add_wall(self, wall) -> int:
@@ -277,10 +277,10 @@ class Simulation:
         # the host (as a re-sort does) has overwritten the step flags of its field tree
         self._resort_every = self.sort_every if self._on_cpu else 0
         self._serial = n <= serial_below()
-        self.grid = HashGrid(n, self._cell_size, self.skin, self.periodic, self.real, self._serial)
-        self.pool = ContactPool(n, self.contacts_per_grain, self.real, self.effects)
+        self.contacts = NeighbourList(self.state, self.periodic, self.effects, self._cell_size, self.skin,
+                                      self.contacts_per_grain, self._serial)
         self._built = True
-        self._rebuild(save_old=True)
+        self.contacts.rebuild(save_old=True)
         if not self._resuming:
             warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic, ids=self._ids)
 
@@ -317,42 +317,27 @@ class Simulation:
         values["gravity"] = np.tile(np.array(self.effects.gravity or (0.0, 0.0, 0.0), dtype=dtype), (rows, 1))
         self.coef.from_numpy(values)
 
-    def _rebuild(self, save_old=True):
-        """Rebuild the partner lists, growing the pool until every grain's list fits."""
-        source = self.pool          # holds the previous lists and their history
-        needed = self.grid.build(self.state, source, source, save_old)
-        while needed > self.pool.capacity:
-            bigger = self.pool.grown(needed, self.effects)
-            needed = self.grid.build(self.state, bigger, source, False)
-            if self.pool is not source:
-                self.pool.destroy()
-            self.pool = bigger
-        if self.pool is not source:
-            source.destroy()
-        self.rebuilds += 1
+    @property
+    def pool(self):
+        """The contact pool (:class:`taichi_dem.contacts.pool.ContactPool`) once built."""
+        return self.contacts.pool
+
+    @property
+    def rebuilds(self) -> int:
+        """Neighbour-list builds so far."""
+        return 0 if self.contacts is None else self.contacts.rebuilds
+
+    @rebuilds.setter
+    def rebuilds(self, value: int):
+        self.contacts.rebuilds = value
 
     def _restore_contacts(self, count_, partner, history: dict, wall_history: dict):
-        """Put saved contact lists into the pool's "previous build" buffers and rebuild
-        from the current positions, carrying their history (used by checkpoints).
-        ``history`` / ``wall_history``: arrays by name (``xi_t``, ``theta_r``, ``theta_tw``)."""
-        pool = self.pool
-        k = partner.shape[1]
-        if k > pool.capacity:
-            bigger = ContactPool(self.n_particles, k, self.real, self.effects)
-            pool.destroy()
-            self.pool = pool = bigger
-        if pool.has_history:
-            def padded(a, fill=0):
-                out = np.full((a.shape[0], pool.capacity) + a.shape[2:], fill, dtype=a.dtype)
-                out[:, :k] = a
-                return out
-            pool.old_count.from_numpy(count_)
-            pool.old_partner.from_numpy(padded(partner))
-            for name, values in history.items():
-                getattr(pool, f"old_{name}").from_numpy(padded(values))
+        """Saved contact lists and wall histories back in place, the lists rebuilt from the
+        current positions carrying their history (``history`` / ``wall_history``: arrays by
+        name, ``xi_t``, ``theta_r``, ``theta_tw``)."""
         for name, values in wall_history.items():
             getattr(self._wall_set, name).from_numpy(values)
-        self._rebuild(save_old=False)
+        self.contacts.restore(count_, partner, history)
 
     def _sort(self):
         """Put the grains back in cell order (fields, wall histories, pair lists with their
@@ -361,19 +346,17 @@ class Simulation:
         perm = reorder.cell_order(self.state.position.to_numpy()[:n], self._cell_size,
                                   self._periodic_axes)
         if np.array_equal(perm, np.arange(n)):
-            self._rebuild()
+            self.contacts.rebuild()
             return
         for name in ParticleState.FIELDS:
             field = getattr(self.state, name)
             field.from_numpy(field.to_numpy()[perm])
-        present = [h for h in ContactPool.HISTORIES if getattr(self.pool, h) is not None]
-        wall_history = {h: getattr(self._wall_set, h).to_numpy()[perm] for h in ContactPool.HISTORIES
-                        if getattr(self._wall_set, h) is not None}
-        count_, partner, history = reorder.permute_pairs(
-            self.pool.count.to_numpy(), self.pool.partner.to_numpy(),
-            {h: getattr(self.pool, h).to_numpy() for h in present}, perm)
+        for name in ContactPool.HISTORIES:
+            field = getattr(self._wall_set, name)
+            if field is not None:
+                field.from_numpy(field.to_numpy()[perm])
         self._ids = self._ids[perm]
-        self._restore_contacts(count_, partner, history, wall_history)
+        self.contacts.renumbered(perm)
 
     def _user_order(self, values):
         """``values`` per field index, in the order the grains were added."""
@@ -389,7 +372,7 @@ class Simulation:
         builds many simulations in one process should destroy each one it is done with."""
         if not self._built:
             return
-        for holder in (self.pool, self.grid, self._wall_set._params, self._coef_group, self._group):
+        for holder in (self.contacts, self._wall_set._params, self._coef_group, self._group):
             if holder is not None:
                 holder.destroy()
         self._built = False
@@ -443,7 +426,7 @@ class Simulation:
             if self._resort_every and self.steps % self._resort_every == 0:
                 self._sort()
             elif code & stepping.REBUILD:
-                self._rebuild()
+                self.contacts.rebuild()
 
     def _raise_nonfinite(self):
         i = int(self._ids[int(self._bad_grain[None])])

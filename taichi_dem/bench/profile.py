@@ -85,10 +85,10 @@ def run(args):
         snap = sim.state.to_numpy()       # the phase kernels move the grains: put them back after
         t_loads = _per_call_us(lambda: loads(sim, sim.pool), calls, args.repeats)
         t_update = _per_call_us(lambda: update(sim, sim.pool), calls, args.repeats)
-        t_rebuild = _per_call_us(lambda: sim.grid.build(sim.state, sim.pool, sim.pool, True), 5, args.repeats)
+        t_rebuild = _per_call_us(lambda: sim.contacts.grid.build(sim.state, sim.pool, sim.pool, True), 5, args.repeats)
         for key in ("position", "velocity", "angular_velocity"):
             getattr(sim.state, key).from_numpy(snap[key].astype(getattr(sim.state, key).to_numpy().dtype))
-        sim._rebuild()
+        sim.contacts.rebuild()
         steps = max(200, int(3e6 / n))
         r0, s0 = sim.rebuilds, sim.steps
         t_step = _per_call_us(lambda: sim.step(steps), 1, args.repeats) / steps

@@ -1,0 +1,76 @@
+"""The neighbour list of one simulation: the grid and the contact pool, rebuilt and grown.
+
+``rebuild`` refills every grain's half list from the current positions,
+carrying each surviving pair's history; when a grain needs more slots than the
+pool has, a larger pool is allocated and the lists are built into it (nothing
+is dropped). ``restore`` puts saved lists into the "previous build" buffers
+first (a resumed run, a renumbering of the grains), so that the rebuild carries
+their history. ``lists`` / ``renumbered`` read the lists back and renumber them.
+"""
+import numpy as np
+
+from .grid import HashGrid
+from .pool import ContactPool
+from ..reorder import permute_pairs
+
+
+class NeighbourList:
+    """The hashed grid and the contact pool of ``state``'s grains."""
+
+    def __init__(self, state, periodic, effects, cell_size: float, skin: float, capacity: int,
+                 serial: bool):
+        self.state = state
+        self.effects = effects
+        self.grid = HashGrid(state.n, cell_size, skin, periodic, state.real, serial)
+        self.pool = ContactPool(state.n, capacity, state.real, effects)
+        self.rebuilds = 0
+
+    def destroy(self):
+        self.pool.destroy()
+        self.grid.destroy()
+
+    def rebuild(self, save_old: bool = True):
+        """Rebuild the partner lists, growing the pool until every grain's list fits."""
+        source = self.pool          # holds the previous lists and their history
+        needed = self.grid.build(self.state, source, source, save_old)
+        while needed > self.pool.capacity:
+            bigger = self.pool.grown(needed, self.effects)
+            needed = self.grid.build(self.state, bigger, source, False)
+            if self.pool is not source:
+                self.pool.destroy()
+            self.pool = bigger
+        if self.pool is not source:
+            source.destroy()
+        self.rebuilds += 1
+
+    def restore(self, count: np.ndarray, partner: np.ndarray, history: dict):
+        """Rebuild from the current positions, carrying the history of the lists given:
+        ``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...) arrays."""
+        pool = self.pool
+        k = partner.shape[1]
+        if k > pool.capacity:
+            bigger = ContactPool(self.state.n, k, self.state.real, self.effects)
+            pool.destroy()
+            self.pool = pool = bigger
+        if pool.has_history:
+            def padded(a):
+                out = np.zeros((a.shape[0], pool.capacity) + a.shape[2:], dtype=a.dtype)
+                out[:, :k] = a
+                return out
+            pool.old_count.from_numpy(count)
+            pool.old_partner.from_numpy(padded(partner))
+            for name, values in history.items():
+                getattr(pool, f"old_{name}").from_numpy(padded(values))
+        self.rebuild(save_old=False)
+
+    def lists(self) -> tuple:
+        """``(count, partner, history)`` of the pool, as numpy arrays."""
+        pool = self.pool
+        history = {h: getattr(pool, h).to_numpy() for h in ContactPool.HISTORIES if getattr(pool, h) is not None}
+        return pool.count.to_numpy(), pool.partner.to_numpy(), history
+
+    def renumbered(self, perm: np.ndarray):
+        """Rebuild after the grains were renumbered by ``perm`` (new index k held old
+        ``perm[k]``; see :func:`taichi_dem.reorder.permute_pairs`), histories carried."""
+        count, partner, history = permute_pairs(*self.lists(), perm)
+        self.restore(count, partner, history)
