@@ -25,7 +25,8 @@ Both return ``steps_done * 4 + flags`` (``REBUILD = 1``, ``NONFINITE = 2``;
 """
 import taichi as ti
 
-from .contacts.response import incoming_loads, own_pair_loads, wall_loads
+from .forces.pairs import incoming_loads, own_pair_loads
+from .forces.walls import wall_loads
 from .workers import STRIDE
 
 REBUILD = 1

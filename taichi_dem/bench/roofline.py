@@ -8,7 +8,7 @@ Ceilings, measured with Taichi kernels on the threads Taichi was given:
 * memory: a parallel copy of an f64 field of 32 MiB (in cache on most servers)
   and of 512 MiB (twice that in all: main memory), counting the bytes read and written.
 
-Work per particle-step, counted by hand from ``contacts/response.py``,
+Work per particle-step, counted by hand from ``forces/``,
 ``laws/`` and ``stepping.py`` for the full model (normal, tangential, rolling
 sds) in f64, one sqrt or division counted as one operation:
 

@@ -2,5 +2,5 @@
 
 Each law takes the contact's kinematics, its coefficients and its history,
 and returns the force or torque on grain ``i`` with the updated history. The
-loops that call them live in :mod:`taichi_dem.contacts.response`.
+loops that call them live in :mod:`taichi_dem.forces`.
 """

@@ -1,0 +1,76 @@
+"""Grain-pair loads, per grain, each pair evaluated once.
+
+* ``own_pair_loads(i)``: evaluate grain i's pairs (i, j > i) once each, store
+  each pair's loads in its slot, and return their sum on i;
+* ``incoming_loads(j)``: the loads on grain j of the pairs (i < j, j), read
+  back from their slots with the opposite sign (Newton's third law exactly).
+"""
+import taichi as ti
+
+from .contact import contact_response, history_value, store_history
+
+
+@ti.func
+def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.template(),
+                   c, fx: ti.template()):
+    """Evaluate grain i's pairs (i, j > i), store their loads, return the force and torque on i."""
+    zero = ti.Vector.zero(state.real, 3)
+    none = ti.cast(0, state.real)
+    r_i = state.position[i]
+    v_i = state.velocity[i]
+    w_i = state.angular_velocity[i]
+    radius_i = state.radius[i]
+    force = zero
+    torque = zero
+    for k in range(pool.count[i]):
+        j = pool.partner[i, k]
+        d = periodic.min_image(r_i - state.position[j])
+        radius_j = state.radius[j]
+        reach = radius_i + radius_j
+        dist2 = d.norm_sqr()
+        if dist2 < reach * reach:
+            # touching: normal from j to i (coincident centres: +z, since i < j)
+            dist = ti.sqrt(dist2)
+            n = ti.Vector([0, 0, 1], dt=state.real)
+            if dist > 0:
+                n = d * (1 / dist)
+            w_j = state.angular_velocity[j]
+            f, lever, roll, xi, th, tw = contact_response(
+                reach - dist, n, v_i - state.velocity[j], radius_i * w_i.cross(n),
+                radius_j * w_j.cross(n), w_i - w_j, radius_i * radius_j / reach,
+                history_value(pool.xi_t, fx.tangential, i, k, zero),
+                history_value(pool.theta_r, fx.rolling_history, i, k, zero),
+                history_value(pool.theta_tw, fx.twisting_history, i, k, none), c, fx)
+            store_history(pool.xi_t, fx.tangential, i, k, xi)
+            store_history(pool.theta_r, fx.rolling_history, i, k, th)
+            store_history(pool.theta_tw, fx.twisting_history, i, k, tw)
+            pool.touching[i, k] = 1
+            pool.pair_force[i, k] = f
+            if ti.static(pool.has_torque):
+                pool.partner_torque[i, k] = radius_j * lever - roll
+            force += f
+            torque += radius_i * lever + roll
+        elif pool.touching[i, k]:
+            # the grains have parted: the contact has ended, drop its history
+            pool.touching[i, k] = 0
+            store_history(pool.xi_t, fx.tangential, i, k, zero)
+            store_history(pool.theta_r, fx.rolling_history, i, k, zero)
+            store_history(pool.theta_tw, fx.twisting_history, i, k, none)
+    return force, torque
+
+
+@ti.func
+def incoming_loads(j, state: ti.template(), pool: ti.template()):
+    """Force and torque on grain j from the pairs (i < j, j), read from their slots."""
+    zero = ti.Vector.zero(state.real, 3)
+    force = zero
+    torque = zero
+    for s in range(pool.in_count[j]):
+        slot = pool.incoming[j, s]
+        i = slot // pool.capacity
+        k = slot - i * pool.capacity
+        if pool.touching[i, k]:
+            force -= pool.pair_force[i, k]
+            if ti.static(pool.has_torque):
+                torque += pool.partner_torque[i, k]
+    return force, torque

@@ -1,0 +1,78 @@
+"""Wall loads: every wall surface of the scene on grain i (``wall_loads``), each surface
+with its own contact history and its own row of contact coefficients."""
+import taichi as ti
+
+from ..walls import plane_overlap, rigid_velocity, shell_overlap
+from .contact import contact_response, history_value, store_history
+
+
+@ti.func
+def _wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), walls: ti.template(),
+                  c, fx: ti.template()):
+    """Loads on grain i from one wall surface (slot), updating that surface's history."""
+    zero = ti.Vector.zero(state.real, 3)
+    none = ti.cast(0, state.real)
+    force = zero
+    torque = zero
+    if delta > 0:
+        w_i = state.angular_velocity[i]
+        radius_i = state.radius[i]
+        f, lever, roll, xi, th, tw = contact_response(
+            delta, n, state.velocity[i] - v_wall, radius_i * w_i.cross(n), zero,
+            w_i - omega_wall, radius_i,
+            history_value(walls.xi_t, fx.tangential, i, slot, zero),
+            history_value(walls.theta_r, fx.rolling_history, i, slot, zero),
+            history_value(walls.theta_tw, fx.twisting_history, i, slot, none), c, fx)
+        store_history(walls.xi_t, fx.tangential, i, slot, xi)
+        store_history(walls.theta_r, fx.rolling_history, i, slot, th)
+        store_history(walls.theta_tw, fx.twisting_history, i, slot, tw)
+        force = f
+        torque = radius_i * lever + roll
+    else:
+        store_history(walls.xi_t, fx.tangential, i, slot, zero)
+        store_history(walls.theta_r, fx.rolling_history, i, slot, zero)
+        store_history(walls.theta_tw, fx.twisting_history, i, slot, none)
+    return force, torque
+
+
+@ti.func
+def wall_loads(i, state: ti.template(), walls: ti.template(), coef: ti.template(), fx: ti.template()):
+    """Force and torque on grain i from every wall surface of the scene; each wall's
+    contacts use its row of the coefficient field ``coef`` (row 0: the grains')."""
+    zero = ti.Vector.zero(state.real, 3)
+    force = zero
+    torque = zero
+    r_i = state.position[i]
+    radius_i = state.radius[i]
+    for w in ti.static(range(walls.n_planes)):
+        normal = walls.plane[w].normal
+        c = coef[ti.static(walls.plane_row[w])]
+        f, t = _wall_contact(i, w, plane_overlap(walls.plane[w].point, normal, r_i, radius_i),
+                             normal, zero, zero, state, walls, c, fx)
+        force += f
+        torque += t
+    for d in ti.static(range(walls.n_drums)):
+        center = walls.drum[d].center
+        axis = walls.drum[d].axis
+        omega = walls.drum[d].omega
+        slot = ti.static(walls.drum_slot[d])
+        c = coef[ti.static(walls.drum_row[d])]
+        # cylindrical shell
+        delta, n = shell_overlap(center, axis, walls.drum[d].radius, r_i, radius_i)
+        v_wall = rigid_velocity(omega, axis, center, r_i - radius_i * n)
+        f, t = _wall_contact(i, slot, delta, n, v_wall, omega * axis, state, walls, c, fx)
+        force += f
+        torque += t
+        if ti.static(walls.drum_end_walls[d]):
+            z = (r_i - center).dot(axis)
+            half = walls.drum[d].half_length
+            for side in ti.static(range(2)):
+                sign = ti.static(1 - 2 * side)          # +1: the -length/2 wall, normal +axis
+                n_end = sign * axis
+                delta_end = radius_i - (half + sign * z)
+                v_end = rigid_velocity(omega, axis, center, r_i - radius_i * n_end)
+                f, t = _wall_contact(i, slot + 1 + side, delta_end, n_end, v_end, omega * axis,
+                                     state, walls, coef[ti.static(walls.drum_end_row[d])], fx)
+                force += f
+                torque += t
+    return force, torque
