@@ -31,9 +31,9 @@ def state_dict(sim) -> dict:
         "dt": sim.dt, "precision": sim.precision, "periodic": sim.periodic_spec,
         "skin": sim.skin_request, "capacity": sim.pool.capacity, "origin": sim.origin.tolist(),
         "walls": [wall_record(w) for w in sim.walls],
-        "drum_speed": {str(k): v for k, v in sim._drum_speed.items()},
-        "drum_angle": {str(k): sim.drum_angle(k) for k in sim._drum_turn},
-        "drum_turn": {str(k): list(v) for k, v in sim._drum_turn.items()},
+        "drum_speed": {str(k): v for k, v in sim.drums.speeds.items()},
+        "drum_angle": {str(k): sim.drum_angle(k) for k in sim.drums.turns},
+        "drum_turn": {str(k): list(v) for k, v in sim.drums.turns.items()},
         "steps": sim.steps, "rebuilds": sim.rebuilds, "sort_every": sim.sort_every,
     }
     arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in ParticleState.FIELDS}
@@ -82,5 +82,5 @@ def from_state_dict(state: dict):
     sim.steps = cfg["steps"]
     sim.rebuilds = cfg["rebuilds"]
     turns = cfg.get("drum_turn") or {k: (v, cfg["steps"]) for k, v in cfg["drum_angle"].items()}
-    sim._drum_turn = {int(k): (float(a), int(s)) for k, (a, s) in turns.items()}
+    sim.drums.turns = {int(k): (float(a), int(s)) for k, (a, s) in turns.items()}
     return sim

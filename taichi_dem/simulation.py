@@ -12,9 +12,11 @@ import numpy as np
 import taichi as ti
 
 from . import backend, reorder, resume, stepping, timestep
+from .coefficients import CoefficientTable
 from .backend import serial_below
 from ._validate import choice, count, finite_vector, points, real
-from .contacts.neighbours import NeighbourList
+from .contacts.neighbours import NeighbourList, count_touching
+from .drum_motion import DrumMotion
 from .contacts.pool import ContactPool
 from .fields import FieldGroup
 from .material import CONTACT_COEFFICIENTS, Effects, Material
@@ -26,7 +28,6 @@ from .workers import WorkerTeam, team_size
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
 _LIVE = weakref.WeakSet()     # every Simulation made in this process (for destroy_all)
-_SCALARS = CONTACT_COEFFICIENTS + ("dt", "half_skin_sq")
 MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
 
 
@@ -107,8 +108,7 @@ class Simulation:
             raise ValueError("contacts_per_grain must be >= 1")
         self.sort_every = count("sort_every", sort_every)
         self.walls: list = []
-        self._drum_speed: dict = {}
-        self._drum_turn: dict = {}     # per drum: (angle [rad], step) when its speed was last set
+        self.drums = DrumMotion()      # the drums' speeds and turns, by wall index
         self._chunks: list = []
         self._built = False
         _LIVE.add(self)
@@ -129,8 +129,7 @@ class Simulation:
         self.walls.append(wall)
         k = len(self.walls) - 1
         if isinstance(wall, Drum):
-            self._drum_speed[k] = wall.angular_velocity
-            self._drum_turn[k] = (0.0, 0)
+            self.drums.add(k, wall.angular_velocity)
         return k
 
     def add_particles(self, position, velocity=None, angular_velocity=None, radius=None) -> slice:
@@ -183,22 +182,18 @@ class Simulation:
 
     def set_drum_speed(self, wall: int, angular_velocity: float):
         """Set the angular velocity [rad/s] of the drum added as wall index ``wall``."""
-        if wall not in self._drum_speed:
-            raise ValueError(f"wall must be the index of a Drum, one of {sorted(self._drum_speed)}, got {wall!r}")
-        omega = real("angular_velocity", angular_velocity)
-        self._drum_turn[wall] = (self.drum_angle(wall), self.steps)
-        self._drum_speed[wall] = omega
+        omega = self.drums.set_speed(wall, angular_velocity, self.steps, self.dt)
         if self._built:
             self._wall_set.set_omega(self._drum_order[wall], omega)
 
     def drum_speed(self, wall: int) -> float:
         """Angular velocity [rad/s] of drum ``wall``."""
-        return self._drum_speed[wall]
+        self.drums.check(wall)
+        return self.drums.speeds[wall]
 
     def drum_angle(self, wall: int) -> float:
         """Angle [rad] the drum ``wall`` has turned through since the start."""
-        angle, step = self._drum_turn[wall]
-        return angle + self._drum_speed[wall] * self.dt * (self.steps - step)
+        return self.drums.angle(wall, self.steps, self.dt)
 
     def _wall_materials(self) -> list:
         """The walls' own materials (of the surfaces that have one)."""
@@ -247,28 +242,19 @@ class Simulation:
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
         g = self._group = FieldGroup()
         self.state = ParticleState(g, n, self.real)
-        # coefficient rows: 0 the grains', then one per distinct wall material
-        self._coef_materials = [self.material]
-        own = []
-        rows = [tuple(self._coef_row(m, own) for m in w.surface_materials) for w in self.walls]
-        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, rows)
-        self._drum_order = {k: m for m, k in enumerate(sorted(self._drum_speed))}
+        self._coefs = CoefficientTable(self.material, self.walls)
+        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, self._coefs.wall_rows)
+        self._drum_order = self.drums.order()
         self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
-        vec = ti.types.vector(3, self.real)
         self._rebuild_flag = g.scalar(ti.i32)
         self._bad_grain = g.scalar(ti.i32)
         self._steps_done = g.scalar(ti.i32)
         self._team = WorkerTeam(g, workers)
         g.finalize()
-        # contact coefficients, dt [s], (skin/2)^2 [m^2], gravity [m/s^2]: a tree of their own, since
-        # on Vulkan a host write to a struct field has overwritten the next field of its tree
-        self._coef_group = FieldGroup()
-        self.coef = self._coef_group.struct({name: self.real for name in _SCALARS} | {"gravity": vec},
-                                            (len(self._coef_materials),))
-        self._coef_group.finalize()
+        self.coef = self._coefs.allocate(self.real)
         self.state.load(pos - self.origin, vel, spin, angle, rad, self.material.density)
         self._wall_set.load(origin=self.origin)
-        for k, omega in self._drum_speed.items():
+        for k, omega in self.drums.speeds.items():
             self._wall_set.set_omega(self._drum_order[k], omega)
         self.periodic.load()
         self._write_coefficients()
@@ -291,31 +277,13 @@ class Simulation:
             flag[None] = 0
         self._team.reset()
 
-    def _coef_row(self, material, own: list) -> int:
-        """Row of ``material`` in the coefficient field (0: None, the grains'), adding it."""
-        if material is None:
-            return 0
-        if material not in own:
-            own.append(material)
-            self._coef_materials.append(material)
-        return 1 + own.index(material)
-
     @staticmethod
     def _workers_for(n: int) -> int:
         """CPU workers for n grains: one per thread, one for scenes too small to share."""
         return 1 if n < backend.WORKERS_FROM else team_size(backend.cpu_threads())
 
     def _write_coefficients(self):
-        """Row 0: the grains' coefficients; row m > 0: a wall's own material's. Every row
-        also carries dt, (skin/2)^2 and gravity (only row 0's are read)."""
-        dtype = np.float32 if self.real == ti.f32 else np.float64
-        materials = [self.material] + self._coef_materials[1:]
-        values = {name: [getattr(m, name) for m in materials] for name in CONTACT_COEFFICIENTS}
-        rows = len(materials)
-        values |= {"dt": [self.dt] * rows, "half_skin_sq": [(0.5 * self.skin) ** 2] * rows}
-        values = {k: np.array(v, dtype=dtype) for k, v in values.items()}
-        values["gravity"] = np.tile(np.array(self.effects.gravity or (0.0, 0.0, 0.0), dtype=dtype), (rows, 1))
-        self.coef.from_numpy(values)
+        self._coefs.write(self.material, self.dt, self.skin, self.effects.gravity)
 
     @property
     def pool(self):
@@ -372,7 +340,7 @@ class Simulation:
         builds many simulations in one process should destroy each one it is done with."""
         if not self._built:
             return
-        for holder in (self.contacts, self._wall_set._params, self._coef_group, self._group):
+        for holder in (self.contacts, self._wall_set._params, self._coefs, self._group):
             if holder is not None:
                 holder.destroy()
         self._built = False
@@ -439,26 +407,10 @@ class Simulation:
             f"check dt against the stability bound and the initial overlaps")
 
     # ---------------------------------------------------------------- output
-    @ti.kernel
-    def _count_touching(self, pool: ti.template()) -> ti.i32:
-        total = 0
-        for i in range(self.state.n):
-            # count in a thread-local variable: an atomic (total += 1) inside the nested loop
-            # would cut that loop short on Mesa's lavapipe (see contacts/grid.py, step 6)
-            touching = 0
-            for k in range(pool.count[i]):
-                j = pool.partner[i, k]
-                d = self.periodic.min_image(self.state.position[i] - self.state.position[j])
-                reach = self.state.radius[i] + self.state.radius[j]
-                if d.norm_sqr() < reach * reach:
-                    touching += 1
-            total += touching
-        return total
-
     def touching_pairs(self) -> int:
         """Number of grain pairs in contact now (each pair once)."""
         self.build()
-        return int(self._count_touching(self.pool))
+        return int(count_touching(self.state, self.pool, self.periodic))
 
     def snapshot(self) -> dict:
         """Float64 numpy copies of the state: "position", "velocity",

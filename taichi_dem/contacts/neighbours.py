@@ -8,6 +8,7 @@ first (a resumed run, a renumbering of the grains), so that the rebuild carries
 their history. ``lists`` / ``renumbered`` read the lists back and renumber them.
 """
 import numpy as np
+import taichi as ti
 
 from .grid import HashGrid
 from .pool import ContactPool
@@ -74,3 +75,21 @@ class NeighbourList:
         ``perm[k]``; see :func:`taichi_dem.reorder.permute_pairs`), histories carried."""
         count, partner, history = permute_pairs(*self.lists(), perm)
         self.restore(count, partner, history)
+
+
+@ti.kernel
+def count_touching(state: ti.template(), pool: ti.template(), periodic: ti.template()) -> ti.i32:
+    """Grain pairs in contact now (each pair once)."""
+    total = 0
+    for i in range(state.n):
+        # count in a thread-local variable: an atomic (total += 1) inside the nested loop
+        # would cut that loop short on Mesa's lavapipe (see contacts/grid.py, step 6)
+        touching = 0
+        for k in range(pool.count[i]):
+            j = pool.partner[i, k]
+            d = periodic.min_image(state.position[i] - state.position[j])
+            reach = state.radius[i] + state.radius[j]
+            if d.norm_sqr() < reach * reach:
+                touching += 1
+        total += touching
+    return total
