@@ -92,3 +92,19 @@ def choice(name: str, value, allowed) -> object:
     if value not in allowed:
         raise ValueError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
     return value
+
+
+def radii(name: str, radius, n: int, default: float) -> np.ndarray:
+    """``radius`` as (n,) float64 radii [m]: a real scalar or an (n,) array, each finite and
+    > 0; ``None`` gives ``default`` for every grain."""
+    if radius is None:
+        return np.full(n, default)
+    arr = np.asarray(radius)
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise TypeError(f"{name} must be a real scalar or an (N,) array, got dtype {arr.dtype}")
+    arr = np.broadcast_to(arr.astype(np.float64), (n,)) if arr.ndim == 0 else arr.astype(np.float64)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must be a scalar or have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be finite and > 0 [m] for every grain")
+    return arr.copy()

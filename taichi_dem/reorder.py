@@ -88,3 +88,42 @@ def permute_pairs(count: np.ndarray, partner: np.ndarray, histories: dict, perm:
         new_histories[name] = out
     return new_count, new_partner, new_histories
 
+
+
+class GrainOrder:
+    """Which grain each field index holds (``ids[k]``: the index grain k was added as), kept
+    in cell order of cells of ``cell_size`` [m]; ``periodic``: the periodic axes."""
+
+    def __init__(self, n: int, cell_size: float, periodic):
+        self.ids = np.arange(n)
+        self.cell_size = cell_size
+        self.periodic = tuple(periodic)
+
+    def start(self, arrays: tuple) -> tuple:
+        """``arrays`` (position first, each per grain as added) put in cell order."""
+        self.ids = cell_order(arrays[0], self.cell_size, self.periodic)
+        return tuple(a[self.ids] for a in arrays)
+
+    def renew(self, state, walls, contacts):
+        """Put the grains back in cell order: the grain fields of ``state``, the per-grain
+        wall histories of ``walls`` and the pair lists of ``contacts`` (rebuilt, with their
+        histories carried)."""
+        perm = cell_order(state.position.to_numpy()[:state.n], self.cell_size, self.periodic)
+        if np.array_equal(perm, np.arange(state.n)):
+            contacts.rebuild()
+            return
+        for name in state.FIELDS:
+            field = getattr(state, name)
+            field.from_numpy(field.to_numpy()[perm])
+        for name in SWAP_SIGN:
+            field = getattr(walls, name)
+            if field is not None:
+                field.from_numpy(field.to_numpy()[perm])
+        self.ids = self.ids[perm]
+        contacts.renumbered(perm)
+
+    def as_added(self, values: np.ndarray) -> np.ndarray:
+        """``values`` per field index, in the order the grains were added."""
+        out = np.empty_like(values)
+        out[self.ids] = values
+        return out

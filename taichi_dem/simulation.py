@@ -14,33 +14,20 @@ import taichi as ti
 from . import backend, reorder, resume, stepping, timestep
 from .coefficients import CoefficientTable
 from .backend import serial_below
-from ._validate import choice, count, finite_vector, points, real
+from ._validate import choice, count, finite_vector, points, radii, real
 from .contacts.neighbours import NeighbourList, count_touching
 from .drum_motion import DrumMotion
-from .contacts.pool import ContactPool
 from .fields import FieldGroup
-from .material import CONTACT_COEFFICIENTS, Effects, Material
+from .material import Effects, Material
 from .periodic import Periodic, parse_periodic
 from .startup_checks import check_inside_walls, warn_initial_overlaps
 from .state import ParticleState
-from .walls import WALL_TYPES, Drum, WallSet
+from .walls import WALL_TYPES, Drum, WallSet, check_wall_material
 from .workers import WorkerTeam, team_size
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
 _LIVE = weakref.WeakSet()     # every Simulation made in this process (for destroy_all)
 MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
-
-
-def _check_wall_material(wall_material, grains):
-    """A wall's material lends its contact coefficients only: refuse one whose density or
-    radius were set to values of their own, since they would silently do nothing."""
-    for name in ("density", "radius"):
-        value = getattr(wall_material, name)
-        if value not in (getattr(grains, name), getattr(Material, name)):
-            raise ValueError(
-                f"wall material: {name} = {value!r} does not apply to a wall (a wall's material "
-                f"gives only its contact coefficients {', '.join(CONTACT_COEFFICIENTS)}); leave "
-                f"{name} at the grains' value {getattr(grains, name)!r}")
 
 
 def destroy_all():
@@ -124,7 +111,7 @@ class Simulation:
         self._require_not_built("add_wall")
         own = [m for m in wall.surface_materials if m is not None]
         for m in own:
-            _check_wall_material(m, self.material)
+            check_wall_material(m, self.material)
         timestep.check_dt(self.dt, self.material, self.effects, walls=own)
         self.walls.append(wall)
         k = len(self.walls) - 1
@@ -145,23 +132,10 @@ class Simulation:
         n = pos.shape[0]
         vel = np.zeros_like(pos) if velocity is None else points("velocity", velocity, n)
         spin = np.zeros_like(pos) if angular_velocity is None else points("angular_velocity", angular_velocity, n)
-        rad = self._radii(radius, n)
+        rad = radii("radius", radius, n, self.material.radius)
         start = self.n_particles
         self._chunks.append((pos, vel, spin, np.zeros_like(pos), rad))
         return slice(start, start + n)
-
-    def _radii(self, radius, n):
-        if radius is None:
-            return np.full(n, self.material.radius)
-        arr = np.asarray(radius)
-        if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
-            raise TypeError(f"radius must be a real scalar or an (N,) array, got dtype {arr.dtype}")
-        arr = np.broadcast_to(arr.astype(np.float64), (n,)) if arr.ndim == 0 else arr.astype(np.float64)
-        if arr.shape != (n,):
-            raise ValueError(f"radius must be a scalar or have shape ({n},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ValueError("radius must be finite and > 0 [m] for every grain")
-        return arr.copy()
 
     def set_material(self, material: Material):
         """Replace the contact coefficients (e.g. after a settling phase with strong damping).
@@ -230,13 +204,11 @@ class Simulation:
         self.origin = np.asarray(self.origin_request if self.origin_request is not None else pos.mean(axis=0))
         timestep.check_dt(self.dt, self.material, self.effects, radius=r_min, walls=self._wall_materials())
         self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
-        self._cell_size = 2.0 * r_max + self.skin
-        self._periodic_axes = tuple(axis in (self.periodic_spec or {}) for axis in "xyz")
+        cell_size = 2.0 * r_max + self.skin
         # grains in cell order (a resumed run gets its saved order from the checkpoint)
-        self._ids = np.arange(n)            # field index k holds the grain added as _ids[k]
+        self._order = reorder.GrainOrder(n, cell_size, (a in (self.periodic_spec or {}) for a in "xyz"))
         if self.sort_every and not self._resuming:
-            self._ids = reorder.cell_order(pos, self._cell_size, self._periodic_axes)
-            pos, vel, spin, angle, rad = (a[self._ids] for a in (pos, vel, spin, angle, rad))
+            pos, vel, spin, angle, rad = self._order.start((pos, vel, spin, angle, rad))
         self.real = PRECISIONS[self.precision]
         self._on_cpu = backend.on_cpu()
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
@@ -263,7 +235,7 @@ class Simulation:
         # the host (as a re-sort does) has overwritten the step flags of its field tree
         self._resort_every = self.sort_every if self._on_cpu else 0
         self._serial = n <= serial_below()
-        self.contacts = NeighbourList(self.state, self.periodic, self.effects, self._cell_size, self.skin,
+        self.contacts = NeighbourList(self.state, self.periodic, self.effects, cell_size, self.skin,
                                       self.contacts_per_grain, self._serial)
         self._built = True
         self.contacts.rebuild(save_old=True)
@@ -308,29 +280,17 @@ class Simulation:
         self.contacts.restore(count_, partner, history)
 
     def _sort(self):
-        """Put the grains back in cell order (fields, wall histories, pair lists with their
-        history), then rebuild the lists."""
-        n = self.n_particles
-        perm = reorder.cell_order(self.state.position.to_numpy()[:n], self._cell_size,
-                                  self._periodic_axes)
-        if np.array_equal(perm, np.arange(n)):
-            self.contacts.rebuild()
-            return
-        for name in ParticleState.FIELDS:
-            field = getattr(self.state, name)
-            field.from_numpy(field.to_numpy()[perm])
-        for name in ContactPool.HISTORIES:
-            field = getattr(self._wall_set, name)
-            if field is not None:
-                field.from_numpy(field.to_numpy()[perm])
-        self._ids = self._ids[perm]
-        self.contacts.renumbered(perm)
+        """Put the grains back in cell order now (``step`` does it every ``sort_every`` steps)."""
+        self._order.renew(self.state, self._wall_set, self.contacts)
 
-    def _user_order(self, values):
-        """``values`` per field index, in the order the grains were added."""
-        out = np.empty_like(values)
-        out[self._ids] = values
-        return out
+    @property
+    def _ids(self) -> np.ndarray:
+        """Per field index, the index the grain there was added as."""
+        return self._order.ids
+
+    @_ids.setter
+    def _ids(self, ids):
+        self._order.ids = np.asarray(ids)
 
     def destroy(self):
         """Free the simulation's fields (Taichi memory and SNode trees); it cannot step after.
@@ -423,4 +383,4 @@ class Simulation:
             return {"position": pos, "velocity": vel, "angular_velocity": spin, "angle": angle, "radius": rad}
         snap = self.state.to_numpy()
         snap["position"] += self.origin
-        return {name: self._user_order(values) for name, values in snap.items()}
+        return {name: self._order.as_added(values) for name, values in snap.items()}

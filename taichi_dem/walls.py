@@ -13,13 +13,25 @@ import taichi as ti
 
 from ._validate import finite_vector, positive, real, unit_vector
 from .fields import FieldGroup
-from .material import Material
+from .material import CONTACT_COEFFICIENTS, Material
 
 
 def _check_material(material):
     if material is not None and not isinstance(material, Material):
         raise TypeError(f"material must be a taichi_dem.Material or None (the grains' own), "
                         f"got {type(material).__name__}")
+
+
+def check_wall_material(wall_material, grains):
+    """A wall's material lends its contact coefficients only: refuse one whose density or
+    radius were set to values of their own, since they would silently do nothing."""
+    for name in ("density", "radius"):
+        value = getattr(wall_material, name)
+        if value not in (getattr(grains, name), getattr(Material, name)):
+            raise ValueError(
+                f"wall material: {name} = {value!r} does not apply to a wall (a wall's material "
+                f"gives only its contact coefficients {', '.join(CONTACT_COEFFICIENTS)}); leave "
+                f"{name} at the grains' value {getattr(grains, name)!r}")
 
 
 def wall_record(wall) -> dict:
