@@ -27,6 +27,7 @@ import taichi as ti
 
 from .forces.pairs import incoming_loads, own_pair_loads
 from .forces.walls import wall_loads
+from .integrate import positions, velocities
 from .workers import STRIDE
 
 REBUILD = 1
@@ -57,15 +58,14 @@ def gather_and_update(sim: ti.template(), pool: ti.template(), i):
     state.force[i] = force
     state.torque[i] = torque
     # velocities from the loads, then positions from the new velocities
-    v = state.velocity[i] + c.dt * force * state.inv_mass[i]
-    if ti.static(sim.effects.has_gravity):
-        v += c.dt * c.gravity
-    w = state.angular_velocity[i] + c.dt * torque * state.inv_inertia[i]
-    r = sim.periodic.wrap(state.position[i] + c.dt * v)
+    v, w = velocities(state.velocity[i], state.angular_velocity[i], force, torque, state.inv_mass[i],
+                      state.inv_inertia[i], c, sim.effects.has_gravity)
+    r, angle = positions(state.position[i], state.angle[i], v, w, c.dt)
+    r = sim.periodic.wrap(r)
     state.velocity[i] = v
     state.angular_velocity[i] = w
     state.position[i] = r
-    state.angle[i] += c.dt * w
+    state.angle[i] = angle
     # flags: moved skin/2 since the lists were built; a non-finite state
     moved = sim.periodic.min_image(r - state.position_at_build[i])
     if moved.norm_sqr() > c.half_skin_sq:
