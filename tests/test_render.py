@@ -232,3 +232,24 @@ def test_recorder_annotates_its_frames_unless_told_not_to(tmp_path, coloring):
                                 radius_range=(r.min(), r.max()))
     np.testing.assert_array_equal(frames[True], expected)              # time, rpm and key as given
     assert np.any(frames[True] != ren.image)
+
+
+@pytest.mark.parametrize("lo, hi, limited_by", [((-0.01, -0.002, -0.005), (0.01, 0.002, 0.015), "up"),
+                                                ((-0.04, -0.002, 0.0), (0.04, 0.002, 0.01), "right")])
+def test_a_camera_frames_any_box_with_its_margin(lo, hi, limited_by):
+    """Camera.framing (no drum needed): the box's near face spans exactly 1/margin of the image
+    along the limiting direction and less along the other; every corner is in the image."""
+    from taichi_dem.render import Camera
+    cam = Camera.framing(lo, hi, view=(0, 1, 0), gravity=(0, 0, -9.81), width=400, height=300, margin=1.25)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    px = cam.project(corners)
+    assert np.all((px[:, 0] >= 0) & (px[:, 0] <= 400) & (px[:, 1] >= 0) & (px[:, 1] <= 300))
+    near = px[np.isclose(px[:, 2], px[:, 2].min())]
+    rows, cols = np.ptp(near[:, 1]), np.ptp(near[:, 0])
+    if limited_by == "up":
+        assert rows == pytest.approx(300 / 1.25, rel=1e-9) and cols < 400 / 1.25
+    else:
+        assert cols == pytest.approx(400 / 1.25, rel=1e-9) and rows < 300 / 1.25
+    assert np.allclose(cam.target, (np.array(lo) + np.array(hi)) / 2)
+    with pytest.raises(ValueError, match="hi >= lo"):
+        Camera.framing(hi, lo)

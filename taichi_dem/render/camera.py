@@ -1,4 +1,4 @@
-"""A perspective camera looking along a drum's axis, and its projection to pixels."""
+"""A perspective camera that frames a drum or any box of the scene, and its projection to pixels."""
 from __future__ import annotations
 
 import dataclasses
@@ -33,6 +33,26 @@ class DrumCamera:
         distance = margin * drum.radius / (half * min(1.0, width / height)) + drum.length / 2
         centre = np.asarray(drum.center, float)
         return cls(tuple(centre - distance * axis), tuple(centre), tuple(up), fov, int(width), int(height))
+
+    @classmethod
+    def framing(cls, lo, hi, view=(0.0, 1.0, 0.0), gravity=(0.0, 0.0, -9.81), width=800, height=600,
+                fov=40.0, margin=1.12) -> "DrumCamera":
+        """Look along ``view`` at the centre of the box ``[lo, hi]`` [m] (any scene: the grains'
+        extent, a wall's neighbourhood), gravity down the image, the box filling the view."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo)) or not np.all(np.isfinite(hi)):
+            raise ValueError("lo and hi must be finite 3-vectors [m]")
+        if np.any(hi < lo):
+            raise ValueError(f"the box needs hi >= lo on every axis, got lo {lo.tolist()}, hi {hi.tolist()}")
+        view = np.asarray(view, float)
+        if view.shape != (3,) or not np.linalg.norm(view) > 0:
+            raise ValueError(f"view must be a non-zero 3-vector, got {view.tolist()}")
+        forward, up, right = _frame(view / np.linalg.norm(view), gravity)
+        centre, half_box = (lo + hi) / 2, (hi - lo) / 2
+        half_up, half_right, half_depth = (float(np.abs(a) @ half_box) for a in (up, right, forward))
+        half = math.tan(math.radians(fov) / 2)
+        distance = margin * max(half_up / half, half_right / (half * width / height), 1e-12) + half_depth
+        return cls(tuple(centre - distance * forward), tuple(centre), tuple(up), fov, int(width), int(height))
 
     def basis(self):
         """(right, up, forward) unit vectors of the camera."""
@@ -78,3 +98,6 @@ def rim_points(drum: Drum, angle: float, segments: int = 96, spokes: int = 4):
     direction = np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b
     ticks = np.stack([near + 0.9 * drum.radius * direction, near + drum.radius * direction], axis=1)
     return circle, ticks
+
+
+Camera = DrumCamera     # the camera frames any scene (``framing``), not only drums

@@ -20,9 +20,8 @@ from ..analysis.collision import head_on, wall_impact, wall_restitution
 from ..backend import ensure_initialized
 from ..io.atomic import write_png
 from ..material import Effects, Material
-from ..render import RENDERERS, DrumCamera, make_renderer
+from ..render import RENDERERS, Camera, make_renderer
 from ..timestep import contact_time, restitution
-from ..walls import Drum
 from .options import check_choices, finite_positive, option, require
 
 
@@ -55,9 +54,10 @@ def run(o: CollisionOptions | None = None) -> dict:
     if o.frames:
         os.makedirs(o.out, exist_ok=True)
         # look along +y at the impact point, the wall's normal up the image
-        view = Drum(center=(0, 0, mat.radius), axis=(0, 1, 0), radius=4 * mat.radius, length=2 * mat.radius)
-        camera = DrumCamera.along_axis(view, gravity=(0, 0, -1), width=400, height=300)
-        renderer = make_renderer(o.renderer, camera, 2, origin=view.center)
+        r = mat.radius
+        camera = Camera.framing((-4 * r, -r, -3 * r), (4 * r, r, 5 * r), view=(0, 1, 0), gravity=(0, 0, -1),
+                                width=400, height=300)
+        renderer = make_renderer(o.renderer, camera, 2, origin=camera.target)
     paths = []
 
     def frame(sim):
