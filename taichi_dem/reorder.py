@@ -115,7 +115,7 @@ class GrainOrder:
         for name in state.FIELDS:
             field = getattr(state, name)
             field.from_numpy(field.to_numpy()[perm])
-        for name in SWAP_SIGN:
+        for name in SWAP_SIGN:          # the history names: xi_t, theta_r, theta_tw
             field = getattr(walls, name)
             if field is not None:
                 field.from_numpy(field.to_numpy()[perm])

@@ -70,3 +70,12 @@ def history_value(field: ti.template(), on: ti.template(), i, k, zero):
 def store_history(field: ti.template(), on: ti.template(), i, k, value):
     if ti.static(on):
         field[i, k] = value
+
+
+@ti.func
+def store_histories(holder: ti.template(), fx: ti.template(), i, k, xi_t, theta_r, theta_tw):
+    """Write a contact's histories into slot ``(i, k)`` of ``holder`` (the contact pool, or the
+    wall set's per-surface histories), each only where its effect is on."""
+    store_history(holder.xi_t, fx.tangential, i, k, xi_t)
+    store_history(holder.theta_r, fx.rolling_history, i, k, theta_r)
+    store_history(holder.theta_tw, fx.twisting_history, i, k, theta_tw)

@@ -7,7 +7,7 @@
 """
 import taichi as ti
 
-from .contact import contact_response, history_value, store_history
+from .contact import contact_response, history_value, store_histories
 
 
 @ti.func
@@ -41,9 +41,7 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
                 history_value(pool.xi_t, fx.tangential, i, k, zero),
                 history_value(pool.theta_r, fx.rolling_history, i, k, zero),
                 history_value(pool.theta_tw, fx.twisting_history, i, k, none), c, fx)
-            store_history(pool.xi_t, fx.tangential, i, k, xi)
-            store_history(pool.theta_r, fx.rolling_history, i, k, th)
-            store_history(pool.theta_tw, fx.twisting_history, i, k, tw)
+            store_histories(pool, fx, i, k, xi, th, tw)
             pool.touching[i, k] = 1
             pool.pair_force[i, k] = f
             if ti.static(pool.has_torque):
@@ -53,9 +51,7 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
         elif pool.touching[i, k]:
             # the grains have parted: the contact has ended, drop its history
             pool.touching[i, k] = 0
-            store_history(pool.xi_t, fx.tangential, i, k, zero)
-            store_history(pool.theta_r, fx.rolling_history, i, k, zero)
-            store_history(pool.theta_tw, fx.twisting_history, i, k, none)
+            store_histories(pool, fx, i, k, zero, zero, none)
     return force, torque
 
 

@@ -3,7 +3,7 @@ with its own contact history and its own row of contact coefficients."""
 import taichi as ti
 
 from ..walls import plane_overlap, rigid_velocity, shell_overlap
-from .contact import contact_response, history_value, store_history
+from .contact import contact_response, history_value, store_histories
 
 
 @ti.func
@@ -23,15 +23,11 @@ def _wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), w
             history_value(walls.xi_t, fx.tangential, i, slot, zero),
             history_value(walls.theta_r, fx.rolling_history, i, slot, zero),
             history_value(walls.theta_tw, fx.twisting_history, i, slot, none), c, fx)
-        store_history(walls.xi_t, fx.tangential, i, slot, xi)
-        store_history(walls.theta_r, fx.rolling_history, i, slot, th)
-        store_history(walls.theta_tw, fx.twisting_history, i, slot, tw)
+        store_histories(walls, fx, i, slot, xi, th, tw)
         force = f
         torque = radius_i * lever + roll
     else:
-        store_history(walls.xi_t, fx.tangential, i, slot, zero)
-        store_history(walls.theta_r, fx.rolling_history, i, slot, zero)
-        store_history(walls.theta_tw, fx.twisting_history, i, slot, none)
+        store_histories(walls, fx, i, slot, zero, zero, none)
     return force, torque
 
 
