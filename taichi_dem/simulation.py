@@ -221,6 +221,8 @@ class Simulation:
         self._rebuild_flag = g.scalar(ti.i32)
         self._bad_grain = g.scalar(ti.i32)
         self._steps_done = g.scalar(ti.i32)
+        self._active = g.scalar(ti.i32)              # GPU queue: 1 while the queued steps run
+        self._device_rebuilds = g.scalar(ti.i32)     # GPU queue: rebuilds the device ran
         self._team = WorkerTeam(g, workers)
         g.finalize()
         self.coef = self._coefs.allocate(self.real)
@@ -234,6 +236,7 @@ class Simulation:
         # renew the order during the run on the CPU only: on Vulkan, writing a grain field from
         # the host (as a re-sort does) has overwritten the step flags of its field tree
         self._resort_every = self.sort_every if self._on_cpu else 0
+        self._check_every = 1         # GPU: steps queued between rebuild launches (adapted per queue)
         self._serial = n <= serial_below()
         self.contacts = NeighbourList(self.state, self.periodic, self.effects, cell_size, self.skin,
                                       self.contacts_per_grain, self._serial)
@@ -345,7 +348,7 @@ class Simulation:
                     raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
                                        "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
             else:
-                code = stepping.advance_one(self, self.pool)
+                code = self._advance_queued(batch)
             done = code >> 2
             self.steps += done
             remaining -= done
@@ -354,7 +357,29 @@ class Simulation:
             if self._resort_every and self.steps % self._resort_every == 0:
                 self._sort()
             elif code & stepping.REBUILD:
-                self.contacts.rebuild()
+                # on the GPU the lists were rebuilt but did not fit: grow the pool from the
+                # lists saved before that rebuild
+                self.contacts.rebuild(save_old=self._on_cpu)
+
+    def _advance_queued(self, batch: int) -> int:
+        """Up to ``batch`` steps queued on the GPU, a rebuild launch after every
+        ``_check_every`` of them and at the end; one read-back."""
+        stepping.queue_start(self)
+        grid, pool = self.contacts.grid, self.pool
+        queued = min(batch, stepping.GPU_QUEUE)
+        while queued > 0:
+            for _ in range(min(self._check_every, queued)):
+                stepping.advance_queued(self, pool)
+            queued -= self._check_every
+            stepping.rebuild_queued(self, grid, pool)
+        code = stepping.queue_result(self)
+        done, rebuilds = (code >> 2) & 0x3FFF, code >> 16
+        self.contacts.rebuilds += rebuilds
+        # steps skipped after a rebuild is asked for: about half the check interval, so keep
+        # it near an eighth of the steps between rebuilds
+        self._check_every = max(1, min(stepping.GPU_CHECK_MAX, done // (8 * rebuilds) if rebuilds
+                                       else 2 * self._check_every))
+        return code & 0xFFFF
 
     def _raise_nonfinite(self):
         i = int(self._ids[int(self._bad_grain[None])])

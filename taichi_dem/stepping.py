@@ -15,13 +15,18 @@ bits):
 * :func:`advance_workers` (CPU): one launch runs up to ``max_steps`` steps
   with a team of workers (:mod:`taichi_dem.workers`) and stops after the
   first step that raised a flag;
-* :func:`advance_one` (GPU, Vulkan, Metal): one launch per step, two parallel
-  loops, the flags read back after each. (Queuing many launches and reading
-  the flags once per batch gave lavapipe trajectories that left the CPU's
-  after ~5000 steps; until that is understood the GPU path syncs per step.)
+* :func:`advance_queued` and :func:`rebuild_queued` (GPU, Vulkan, Metal): the
+  host queues step launches (two parallel loops each) with a rebuild launch
+  after every few of them, up to ``GPU_QUEUE`` steps, and reads the flags back
+  once per queue (:func:`queue_result`): no host-device sync per step. A step
+  runs only while no flag is up, so after the step that asks for a rebuild the
+  queued steps are no-ops until the next rebuild launch, which rebuilds on the
+  device and lowers the flag: the rebuild comes right after the step that asked,
+  as on the CPU. A non-finite state, or lists that no longer fit the pool, keep
+  their flag up, so the host sees the state of the step that raised it.
 
 Both return ``steps_done * 4 + flags`` (``REBUILD = 1``, ``NONFINITE = 2``;
--1: the workers' barrier gave up).
+-1: the workers' barrier gave up); the queue also gives the rebuilds it ran.
 """
 import taichi as ti
 
@@ -117,13 +122,51 @@ def advance_workers(sim: ti.template(), pool: ti.template(), max_steps: ti.i32) 
     return result
 
 
+GPU_QUEUE = 4096          # most steps queued between two read-backs (the counts fit 14 bits)
+GPU_CHECK_MAX = 64        # most steps queued between two rebuild launches
+
+
 @ti.kernel
-def advance_one(sim: ti.template(), pool: ti.template()) -> ti.i32:
-    """One step as two parallel loops (GPU, Vulkan, Metal); returns ``flags`` and resets them."""
-    for i in range(sim.state.n):
-        grain_loads(sim, pool, i)
-    for i in range(sim.state.n):
-        gather_and_update(sim, pool, i)
-    result = 4 + _flags(sim)
+def queue_start(sim: ti.template()):
+    """Clear the flags before a queue (a host write since the last may have touched them)."""
     sim._rebuild_flag[None] = 0
-    return result
+    sim._bad_grain[None] = sim.state.n
+    sim._steps_done[None] = 0
+    sim._device_rebuilds[None] = 0
+
+
+@ti.kernel
+def advance_queued(sim: ti.template(), pool: ti.template()):
+    """One step unless a flag is up (GPU); a no-op after a flagged step until the next
+    :func:`rebuild_queued` clears it. No read-back."""
+    for i in range(sim.state.n):
+        # the flags cannot change during this loop: whether the step runs is decided here,
+        # once, so a flag raised during the next loop cannot stop half of its grains
+        runs = _flags(sim) == 0
+        if i == 0:
+            sim._active[None] = 1 if runs else 0
+        if runs:
+            grain_loads(sim, pool, i)
+    for i in range(sim.state.n):
+        if sim._active[None] == 1:
+            gather_and_update(sim, pool, i)
+            if i == 0:
+                sim._steps_done[None] += 1
+
+
+@ti.kernel
+def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template()):
+    """Rebuild the lists if a queued step asked for it (the steps since were no-ops). When
+    the lists no longer fit the pool, the rebuild flag stays up (the later steps are no-ops)
+    and the host grows the pool from the lists saved here (NeighbourList.rebuild(save_old=False))."""
+    grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
+    grid.build_lists(sim.state, pool, pool, True)
+    if grid.go[None] == 1 and grid.max_needed[None] <= pool.capacity:
+        sim._rebuild_flag[None] = 0
+        sim._device_rebuilds[None] += 1
+
+
+@ti.kernel
+def queue_result(sim: ti.template()) -> ti.i32:
+    """``flags + 4 * steps done + 65536 * rebuilds done`` of the queue (the one read-back)."""
+    return _flags(sim) + 4 * sim._steps_done[None] + 65536 * sim._device_rebuilds[None]

@@ -64,6 +64,7 @@ class HashGrid:
         self.block_sum = g.scalar(ti.i32, (self.n_blocks,))
         self.sorted = g.scalar(ti.i32, (n,))                # grain indices grouped by bucket
         self.max_needed = g.scalar(ti.i32)                  # most candidates any grain had
+        self.go = g.scalar(ti.i32)                          # 1: this launch rebuilds (see build_lists)
         g.finalize()
         self.inv_cell[None] = [1.0 / s for s in sizes]
         self.origin[None] = [periodic.lo_values[a] if periodic.flags[a] else 0.0 for a in range(3)]
@@ -101,19 +102,32 @@ class HashGrid:
         ``old`` holds the previous lists in its ``old_*`` buffers (saved first
         when ``save_old``); a return above ``pool.capacity`` means the pool must grow.
         """
+        self.go[None] = 1
+        self.build_lists(state, pool, old, save_old)
+        return self.max_needed[None]
+
+    @ti.func
+    def build_lists(self, state: ti.template(), pool: ti.template(), old: ti.template(),
+                    save_old: ti.template()):
+        """The rebuild's loops, each a no-op unless ``go`` is 1: so a GPU can queue a rebuild
+        after every step and let the step's own flag decide (stepping.rebuild_queued)."""
         self.max_needed[None] = 0
         # 1. keep the previous lists and their history
         if ti.static(save_old):
             ti.loop_config(serialize=ti.static(self.serial))
             for i in range(self.n):
-                pool.save_lists(i)
+                if self.go[None] == 1:
+                    pool.save_lists(i)
         # 2. count grains per bucket
         ti.loop_config(serialize=ti.static(self.serial))
         for b in range(self.n_buckets):
-            self.bucket_count[b] = 0
-            self.cursor[b] = 0
+            if self.go[None] == 1:
+                self.bucket_count[b] = 0
+                self.cursor[b] = 0
         ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
+            if self.go[None] == 0:
+                continue
             pool.in_count[i] = 0
             r = state.position[i]
             state.position_at_build[i] = r
@@ -125,6 +139,8 @@ class HashGrid:
         # 3. exclusive prefix sum of the counts: within blocks, then over block sums
         ti.loop_config(serialize=ti.static(self.serial))
         for blk in range(self.n_blocks):
+            if self.go[None] == 0:
+                continue
             s = 0
             for t in range(SCAN_BLOCK):
                 b = blk * SCAN_BLOCK + t
@@ -132,7 +148,7 @@ class HashGrid:
                 s += self.bucket_count[b]
             self.block_sum[blk] = s
         ti.loop_config(serialize=ti.static(self.serial))
-        for _ in range(1):
+        for _ in range(self.go[None]):
             s = 0
             for blk in range(self.n_blocks):
                 total = self.block_sum[blk]
@@ -140,16 +156,21 @@ class HashGrid:
                 s += total
         ti.loop_config(serialize=ti.static(self.serial))
         for b in range(self.n_buckets):
-            self.bucket_start[b] += self.block_sum[b // SCAN_BLOCK]
+            if self.go[None] == 1:
+                self.bucket_start[b] += self.block_sum[b // SCAN_BLOCK]
         # 4. scatter grain indices into their buckets
         ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
+            if self.go[None] == 0:
+                continue
             b = self.bucket[i]
             slot = ti.atomic_add(self.cursor[b], 1)
             self.sorted[self.bucket_start[b] + slot] = i
         # 5. each grain's partners j > i within reach, sorted, with their history carried over
         ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
+            if self.go[None] == 0:
+                continue
             r_i = state.position[i]
             reach_i = state.radius[i] + self.skin[None]
             c_i = self.cell[i]
@@ -180,16 +201,17 @@ class HashGrid:
         #    of nested loops (see tests/test_contact_pool.py::test_incoming_lists_*).
         ti.loop_config(serialize=ti.static(self.serial))
         for i, k in ti.ndrange(self.n, pool.capacity):
-            if k < pool.count[i]:
+            if self.go[None] == 1 and k < pool.count[i]:
                 j = pool.partner[i, k]
                 s = ti.atomic_add(pool.in_count[j], 1)
                 if s < pool.capacity:
                     pool.incoming[j, s] = i * pool.capacity + k
         ti.loop_config(serialize=ti.static(self.serial))
         for j in range(self.n):
+            if self.go[None] == 0:
+                continue
             needed = pool.in_count[j]
             ti.atomic_max(self.max_needed[None], needed)
             kept = ti.min(needed, pool.capacity)
             pool.in_count[j] = kept
             pool.sort_row(pool.incoming, j, kept)
-        return self.max_needed[None]
