@@ -175,7 +175,9 @@ def test_chunks_bound_memory_and_keep_the_average():
 
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="wall_margin"):
-        flow.SurfaceAccumulator(drum(length=0.008), GRAVITY, 1.0, R)     # 4 mm margins eat 8 mm
+        flow.SurfaceAccumulator(drum(length=0.008), GRAVITY, 1.0, R, wall_margin=4 * R)   # 4 mm margins eat 8 mm
+    short = flow.SurfaceAccumulator(drum(length=0.008), GRAVITY, 1.0, R)   # the default shrinks to length / 4
+    assert short.wall_margin == pytest.approx(0.002) and short.interior_length == pytest.approx(0.004)
     with pytest.raises(ValueError, match="central"):
         flow.SurfaceAccumulator(drum(), GRAVITY, 1.0, R, central=0.0)
     with pytest.raises(ValueError, match="no snapshot"):

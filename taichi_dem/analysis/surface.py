@@ -47,7 +47,8 @@ class SurfaceAccumulator:
     volume inside the prism it spans along the axis; divided by the prism's
     volume and averaged over the snapshots, this is the solid fraction
     ``phi(h, v)``. Grains whose centres lie within ``wall_margin`` of an end
-    wall (default two diameters, ``4 grain_radius``; zero without end walls,
+    wall (default two diameters, ``4 grain_radius``, at most a quarter of the
+    drum's length; zero without end walls,
     where the axis is taken as periodic with period ``drum.length``) are left
     out of the surface and principal-axis measures.
 
@@ -100,8 +101,8 @@ class SurfaceAccumulator:
             raise ValueError(f"central must be in (0, 1], got {central!r}")
         self.central = float(central)
         half = drum.length / 2
-        if wall_margin is None:
-            wall_margin = 4.0 * grain_radius if drum.end_walls else 0.0
+        if wall_margin is None:     # 2 diameters, but never more than a quarter of a short drum
+            wall_margin = min(4.0 * grain_radius, drum.length / 4) if drum.end_walls else 0.0
         self.wall_margin = float(wall_margin) if drum.end_walls else 0.0
         if self.wall_margin < 0 or self.wall_margin >= half:
             raise ValueError(f"wall_margin {self.wall_margin} m leaves nothing of a drum of length "
