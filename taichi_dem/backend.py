@@ -3,7 +3,8 @@
 ``taichi_dem.init(arch="gpu")`` before building a simulation selects the GPU;
 otherwise the first simulation initialises Taichi on the architecture named
 by the environment variable ``TAICHI_DEM_ARCH`` (default ``cpu``), so scene
-scripts run unchanged on either.
+scripts run unchanged on either. ``TAICHI_DEM_THREADS`` caps the CPU threads the
+same way (a sweep gives each of its simulations its share of the cores so).
 """
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ def init(arch: str | None = None, threads: int | None = None, debug: bool = Fals
     Args:
         arch: one of ``cpu``, ``gpu``, ``cuda``, ``vulkan``, ``metal``
             (default: ``$TAICHI_DEM_ARCH`` or ``cpu``).
-        threads: CPU threads (``1`` gives bit-reproducible runs; default: all cores).
+        threads: CPU threads (default: ``$TAICHI_DEM_THREADS`` or all cores; runs are
+            reproducible at any thread count).
         debug: Taichi's bounds-checking debug mode.
         kwargs: passed on to ``ti.init``.
     """
@@ -53,6 +55,10 @@ def init(arch: str | None = None, threads: int | None = None, debug: bool = Fals
                       RuntimeWarning, stacklevel=2)
         name = "cpu"
     options = dict(arch=getattr(ti, ARCHS[name]), debug=debug, log_level=ti.WARN)
+    if threads is None and os.environ.get("TAICHI_DEM_THREADS"):
+        threads = os.environ["TAICHI_DEM_THREADS"]
+        if not threads.isdigit() or int(threads) < 1:
+            raise ValueError(f"TAICHI_DEM_THREADS must be a whole number >= 1, got {threads!r}")
     if threads is not None:
         options["cpu_max_num_threads"] = int(threads)
     options.update(kwargs)

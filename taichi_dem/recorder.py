@@ -38,7 +38,8 @@ class DrumRecorder:
 
     ``annotate``: draw the time, the drum speed [rpm] and the colour key onto
     each frame (its cost counts in ``render_seconds``); ``False`` writes the
-    renderer's image as it is.
+    renderer's image as it is. ``renderer=None`` measures without pictures:
+    no PNG frames and no movie.
     """
 
     def __init__(self, out_dir, sim, drum_index, renderer, coloring="speed", gravity=(0, 0, -9.81),
@@ -55,35 +56,30 @@ class DrumRecorder:
         self.vtk = vtk
         self.speed_scale = speed_scale
         self.annotate = annotate
-        self.frames: list = []
+        self.frames: list = []          # the PNG files written
+        self.frames_taken = 0           # frames measured and saved, with or without a PNG
         self.rows: list = []
         self.angle_rows: list = []
         self.render_seconds = 0.0
         self.io_seconds = 0.0
-        for sub in ("frames", "snapshots") if (npz or vtk) else ("frames",):
+        for sub in ("frames",) * (renderer is not None) + ("snapshots",) * (npz or vtk):
             os.makedirs(os.path.join(out_dir, sub), exist_ok=True)
 
     def frame(self, measure=True) -> dict:
         """Render and save the current state; append a CSV row when ``measure``."""
-        k = len(self.frames)
+        k = self.frames_taken
         snap = self.sim.snapshot()
         for key in ("position", "velocity", "angular_velocity"):
             if not np.all(np.isfinite(snap[key])):
                 raise FloatingPointError(f"non-finite {key} at t = {self.sim.time:.6g} s: frame {k} not written")
         omega = self.sim.drum_speed(self.drum_index)
         t0 = time.perf_counter()
-        colours = grain_colors(self.coloring, snap, initial_h=self.initial_h, speed_scale=self.speed_scale)
-        image = self.renderer.render(snap["position"], snap["radius"], colours, drum=self.drum,
-                                     drum_angle=self.sim.drum_angle(self.drum_index))
-        if self.annotate:
-            r = snap["radius"]
-            image = overlay.annotate(image, time_s=self.sim.time, drum_rpm=overlay.rpm(omega),
-                                     coloring=self.coloring, speed_scale=self.speed_scale,
-                                     radius_range=(float(r.min()), float(r.max())) if len(r) else None)
+        image = self._image(snap, omega) if self.renderer is not None else None
         t1 = time.perf_counter()
-        path = os.path.join(self.out_dir, "frames", f"frame_{k:05d}.png")
-        write_png(path, image)
-        self.frames.append(path)
+        if image is not None:
+            path = os.path.join(self.out_dir, "frames", f"frame_{k:05d}.png")
+            write_png(path, image)
+            self.frames.append(path)
         if self.npz:
             save_npz(os.path.join(self.out_dir, "snapshots", f"state_{k:05d}.npz"), snap,
                      time=self.sim.time, drum_angle=self.sim.drum_angle(self.drum_index))
@@ -104,12 +100,25 @@ class DrumRecorder:
                                       + 0.5 * np.sum(inertia * np.sum(snap["angular_velocity"] ** 2, axis=1))),
             "mean_speed_m_s": float(speed.mean()),
         }
+        self.frames_taken += 1
         if measure:
             self.rows.append(row)
             self._write_csv()
         self.render_seconds += t1 - t0
         self.io_seconds += time.perf_counter() - t1
         return row
+
+    def _image(self, snap, omega):
+        """The frame's picture: the renderer's image, annotated unless ``annotate`` is off."""
+        colours = grain_colors(self.coloring, snap, initial_h=self.initial_h, speed_scale=self.speed_scale)
+        image = self.renderer.render(snap["position"], snap["radius"], colours, drum=self.drum,
+                                     drum_angle=self.sim.drum_angle(self.drum_index))
+        if self.annotate:
+            r = snap["radius"]
+            image = overlay.annotate(image, time_s=self.sim.time, drum_rpm=overlay.rpm(omega),
+                                     coloring=self.coloring, speed_scale=self.speed_scale,
+                                     radius_range=(float(r.min()), float(r.max())) if len(r) else None)
+        return image
 
     def _frame_angles(self, snap, omega) -> dict:
         """This frame's free-surface (solid-fraction iso-line) and principal-axis angles [deg]."""
@@ -177,7 +186,9 @@ class DrumRecorder:
                     row = {c: (int(v) if c == "frame" else float(v)) for c, v in zip(header, values)}
                     if row["frame"] < frames_done:
                         self.rows.append(row)
-        self.frames = [os.path.join(self.out_dir, "frames", f"frame_{k:05d}.png") for k in range(frames_done)]
+        self.frames_taken = frames_done
+        if self.renderer is not None:
+            self.frames = [os.path.join(self.out_dir, "frames", f"frame_{k:05d}.png") for k in range(frames_done)]
         self._write_csv()
 
     def _write_csv(self):
@@ -189,7 +200,9 @@ class DrumRecorder:
 
     def finish(self, fps, movie=True, plot=True) -> dict:
         """Movie, GIF and the angle plot; return the paths written."""
-        out = {"frames": os.path.join(self.out_dir, "frames"), "csv": os.path.join(self.out_dir, "flow.csv")}
+        out = {"csv": os.path.join(self.out_dir, "flow.csv")}
+        if self.frames:
+            out["frames"] = os.path.join(self.out_dir, "frames")
         if movie and self.frames:
             out["mp4"] = write_mp4(os.path.join(self.out_dir, "drum.mp4"), self.frames, fps)
             out["gif"] = write_gif(os.path.join(self.out_dir, "drum.gif"), self.frames, fps)

@@ -42,11 +42,12 @@ class CollisionOptions:
         require(self.frames >= 0, "frames", ">= 0", self.frames)
 
 
-def run(o: CollisionOptions | None = None) -> dict:
-    """Run both impacts; return the measured and closed-form numbers and the frame paths."""
+def run(o: CollisionOptions | None = None, material: Material | None = None) -> dict:
+    """Run both impacts with the grains' ``material`` (default: Table 1); return the measured
+    and closed-form numbers and the frame paths."""
     o = o or CollisionOptions()
     ensure_initialized()
-    mat = Material()
+    mat = material or Material()
     dt = contact_time(mat) / o.dt_fraction
     fx = Effects(tangential=True, rolling=None, gravity=None, limit_damping=False)
     res = head_on(mat, fx, speed=o.speed, dt=dt)
@@ -100,3 +101,23 @@ def summary(r: dict) -> str:
     if r["frames"]:
         lines.append(f"frames: {os.path.dirname(r['frames'][0])}")
     return "\n".join(lines)
+
+
+#: The columns :func:`metrics` gives a sweep's results.csv (the closed forms of the wall
+#: impact's tangential velocity and spin only where the contact slides throughout).
+METRICS = ("restitution", "restitution_closed_form", "contact_time_s", "contact_time_closed_form_s",
+           "wall_restitution", "wall_restitution_closed_form", "wall_tangential_velocity_m_s", "wall_spin_rad_s",
+           "wall_tangential_velocity_closed_form_m_s", "wall_spin_closed_form_rad_s")
+
+
+def metrics(r: dict) -> dict:
+    """The numbers a sweep records of a run: each measured value beside its closed form."""
+    res, wall = r["head_on"], r["wall"]
+    out = {"restitution": res.restitution, "restitution_closed_form": r["restitution"],
+           "contact_time_s": res.contact_time, "contact_time_closed_form_s": r["contact_time"],
+           "wall_restitution": wall.normal_restitution, "wall_restitution_closed_form": r["restitution_wall"],
+           "wall_tangential_velocity_m_s": wall.tangential_velocity, "wall_spin_rad_s": wall.spin}
+    if r["sliding"]:
+        out.update(wall_tangential_velocity_closed_form_m_s=r["vt_closed_form"],
+                   wall_spin_closed_form_rad_s=r["spin_closed_form"])
+    return out

@@ -70,6 +70,7 @@ class DrumOptions:
     height: int = option(600, "frame height [pixels], >= 16")
     seed: int = option(0, "seed of the random fill")
     out: str = option(os.path.join("renders", "rotating_drum"), "output folder")
+    frames: bool = option(True, "write a PNG per frame (off: measure only, no frames and no movie)")
     snapshots: bool = option(True, "write an NPZ and a VTK snapshot per frame")
     movie: bool = option(True, "write drum.mp4 and drum.gif at the end")
     checkpoint_every: int = option(5, "frames between checkpoints, >= 0 (0: none)")
@@ -99,11 +100,12 @@ class DrumOptions:
         return self.rpm * 2 * math.pi / 60.0
 
 
-def build(o: DrumOptions):
-    """The scene's recipe: material, effects, drum and grains. Returns
-    ``(sim, material, drum_index, position)``; the simulation starts with the
-    strongly damped settling material and the drum at rest."""
-    mat = Material(radius=o.grain_radius)                                    # Table 1
+def build(o: DrumOptions, material: Material | None = None):
+    """The scene's recipe: material (``material``, default Table 1, with the options'
+    grain radius), effects, drum and grains. Returns ``(sim, material, drum_index,
+    position)``; the simulation starts with the strongly damped settling material and
+    the drum at rest."""
+    mat = dataclasses.replace(material or Material(), radius=o.grain_radius)
     fx = Effects(tangential=o.tangential, rolling=None if o.rolling == "none" else o.rolling,
                  gravity=GRAVITY, twisting=None if o.twisting == "none" else o.twisting)
     shell = None if o.wall_mu is None else dataclasses.replace(mat, mu=o.wall_mu)
@@ -149,12 +151,14 @@ def _advance(bar, seconds):
     bar.update(max(0.0, min(round(seconds, 6), bar.total - bar.n)))
 
 
-def run(o: DrumOptions | None = None) -> dict:
-    """Run the scene; return the paths written, the flow numbers of each frame and the timings."""
+def run(o: DrumOptions | None = None, material: Material | None = None) -> dict:
+    """Run the scene with the grains' ``material`` (default: Table 1; its radius is the
+    options' ``grain_radius``); return the paths written, the flow numbers of each frame
+    and the timings."""
     o = o or DrumOptions()
     init(arch=o.arch) if o.arch else ensure_initialized()
     wall_start = time.perf_counter()
-    sim, mat, drum_index, position = build(o)
+    sim, mat, drum_index, position = build(o, material)
     progress = os.path.join(o.out, "progress.json")
     frames_done = 0
     if o.resume:
@@ -169,7 +173,7 @@ def run(o: DrumOptions | None = None) -> dict:
         np.save(os.path.join(o.out, "initial_position.npy"), position)
     drum = sim.walls[drum_index]
     camera = DrumCamera.along_axis(drum, GRAVITY, o.width, o.height)
-    renderer = make_renderer(o.renderer, camera, sim.n_particles, origin=drum.center)
+    renderer = make_renderer(o.renderer, camera, sim.n_particles, origin=drum.center) if o.frames else None
     rec = DrumRecorder(o.out, sim, drum_index, renderer, o.coloring, GRAVITY, position[:, 0],
                        npz=o.snapshots, vtk=o.snapshots)
     steps_per_frame = max(1, int(round(1.0 / (o.fps * sim.dt))))
@@ -215,7 +219,8 @@ def run(o: DrumOptions | None = None) -> dict:
     outputs = rec.finish(o.fps * o.movie_speed, movie=o.movie)
     finish_seconds = time.perf_counter() - t0
     wall = time.perf_counter() - wall_start
-    return dict(outputs, renderer=renderer.name, grains=sim.n_particles, steps=sim.steps, dt=sim.dt,
+    return dict(outputs, renderer=renderer.name if renderer else "none", grains=sim.n_particles,
+                steps=sim.steps, dt=sim.dt,
                 wall_seconds=wall, simulate_seconds=sim_seconds, render_seconds=rec.render_seconds,
                 output_seconds=rec.io_seconds + finish_seconds, rows=rec.rows, angle_rows=rec.angle_rows)
 
@@ -233,6 +238,23 @@ def steady_angle(result: dict, quantity: str = "surface") -> float:
     column = {"top_grain": "angle_of_repose_deg", "principal": "principal_angle_deg"}.get(quantity, "surface_angle_deg")
     frames = result["rows"]
     return float(np.nanmean([row.get(column, np.nan) for row in frames[len(frames) // 2:]]))
+
+
+#: The columns :func:`metrics` gives a sweep's results.csv.
+METRICS = ("angle_deg", "angle_se_deg", "angle_quantity", "froude", "grains", "steps", "particle_steps_per_s")
+
+
+def metrics(r: dict) -> dict:
+    """The numbers a sweep records of a run: the steady dynamic angle of repose [deg] and its
+    standard error (the time-averaged free surface where the run kept its NPZ snapshots,
+    else the mean of the per-frame surfaces; ``angle_quantity`` says which), the Froude
+    number, and the speed of the run (grains x steps per second simulated)."""
+    rows = {a["quantity"]: a for a in r.get("angle_rows", ()) if a["quantity"] != "slice"}
+    quantity = "surface" if "surface" in rows else "surface_per_frame"
+    angle = rows.get(quantity, {"mean_deg": math.nan, "se_deg": math.nan})
+    return {"angle_deg": float(angle["mean_deg"]), "angle_se_deg": float(angle["se_deg"]),
+            "angle_quantity": quantity, "froude": float(r["rows"][-1]["froude"]), "grains": r["grains"],
+            "steps": r["steps"], "particle_steps_per_s": r["grains"] * r["steps"] / max(r["simulate_seconds"], 1e-9)}
 
 
 def _angle_line(r: dict) -> str:
