@@ -44,6 +44,7 @@ import numpy as np
 
 import taichi_dem as td
 from taichi_dem.analysis.collision import head_on
+from taichi_dem.export.lammps_deck import drum_box, head_on_start, model_vars, write_data
 from taichi_dem.scenes import drum as drum_scene
 
 from . import cache_dir, dense_bed, positive_int
@@ -51,18 +52,6 @@ from . import cache_dir, dense_bed, positive_int
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "lammps")
 FULL = dense_bed.EFFECT_SETS["full (+ rolling sds)"]
 SCENES = {"bed": ("bed",), "drum": ("drum",), "both": ("bed", "drum")}
-
-
-def model_vars(mat, dt, skin):
-    """The deck variables for Table 1's model. LAMMPS's rolling sds acts on the rolling
-    displacement R* (omega_rel x n) with a force k_roll xi, whose torque is R* n x F: its
-    k_roll [N/m] and gamma_roll [N s/m] are k_r / R*^2 and gamma_r / R*^2, with R* = R/2
-    for two equal grains and R for a grain on a wall; mu_roll = mu_r (cap mu_r |F_n| R*)."""
-    pair_r, wall_r = mat.radius / 2, mat.radius
-    return {"kn": mat.k_n, "gn": mat.gamma_n, "kt": mat.k_t, "xgt": mat.gamma_t / mat.gamma_n,
-            "mu": mat.mu, "kr": mat.k_r / pair_r**2, "gr": mat.gamma_r / pair_r**2,
-            "krw": mat.k_r / wall_r**2, "grw": mat.gamma_r / wall_r**2, "mur": mat.mu_r,
-            "dt": dt, "skin": skin}
 
 
 def run_lammps(deck, variables, ranks, workdir):
@@ -79,31 +68,13 @@ def run_lammps(deck, variables, ranks, workdir):
 
 
 def lammps_collision(mat, speed, dt, workdir):
-    r = mat.radius
-    gap = 2.5 * speed * dt
+    position, velocity = head_on_start(mat, speed, dt)
     t_c = td.contact_time(mat)
-    variables = dict(model_vars(mat, dt, 2e-4), xa=-r - gap / 2, xb=r + gap / 2, va=speed / 2,
-                     vb=-speed / 2, d=2 * r, rho=mat.density, steps=int(3 * t_c / dt))
+    variables = dict(model_vars(mat, dt, 2e-4), xa=position[0, 0], xb=position[1, 0], va=velocity[0, 0],
+                     vb=velocity[1, 0], d=2 * mat.radius, rho=mat.density, steps=int(3 * t_c / dt))
     text = run_lammps("collision.in", variables, 1, workdir)
     v1, v2 = map(float, re.search(r"VELOCITIES (\S+) (\S+)", text).groups())
     return -(v1 - v2) / speed
-
-
-def write_data(path, box, position, radius, density, velocity=None, angular_velocity=None):
-    """A LAMMPS data file (atom_style sphere) of the grains in ``box`` ((lo, hi) in x, y, z
-    [m]), with a Velocities section (v [m/s], omega [rad/s]) when ``velocity`` is given."""
-    line = " ".join(["{:.17g}"] * 3)
-    with open(path, "w") as f:
-        f.write(f"taichi_dem grains\n\n{len(position)} atoms\n1 atom types\n\n")
-        for a, (lo, hi) in zip("xyz", box):
-            f.write(f"{lo:.17g} {hi:.17g} {a}lo {a}hi\n")
-        f.write("\nAtoms # sphere\n\n")
-        for k, (p, r) in enumerate(zip(position, radius)):
-            f.write(f"{k + 1} 1 {2 * r:.17g} {density:.17g} {line.format(*p)}\n")
-        if velocity is not None:
-            f.write("\nVelocities\n\n")
-            for k, (v, w) in enumerate(zip(velocity, angular_velocity)):
-                f.write(f"{k + 1} {line.format(*v)} {line.format(*w)}\n")
 
 
 MAX_IMBALANCE = 1.2   # the most grains one rank may hold, against the mean, for a ratio to be printed
@@ -260,8 +231,7 @@ def drum_sim(state, mat, skin=None):
 
 
 def write_drum_data(path, state, density):
-    edge = 1.02 * DRUM.drum_radius
-    write_data(path, ((-edge, edge), (-DRUM.length / 2, DRUM.length / 2), (-edge, edge)), state["position"],
+    write_data(path, drum_box(DRUM.drum_radius, DRUM.length, periodic=True), state["position"],
                state["radius"], density, state["velocity"], state["angular_velocity"])
 
 
