@@ -2,8 +2,11 @@
 
     taichi-dem drum [options]        the default rotating drum -> renders/rotating_drum/
     taichi-dem collision [options]   head-on and oblique impacts against their closed forms
-    taichi-dem study [options]       what accuracy costs in time -> renders/accuracy_cost.*
-    taichi-dem bench NAME [options]  benchmarks: bed, drum, lammps, startup, profile
+    taichi-dem sweep SPEC.toml       many runs on Dask (local or --scheduler) -> DIR/results.csv
+    taichi-dem calibrate SPEC.toml   parameters that match measured drum angles, on the sweep
+    taichi-dem study [options]       what accuracy costs in time -> renders/accuracy_study/
+    taichi-dem bench NAME [options]  benchmarks: bed, drum, lammps, startup, profile, sweep
+    taichi-dem export lammps SCENE   a scene as a LAMMPS deck and data file, for an MPI cluster
     taichi-dem info                  version, Taichi arch, renderer, threads
 
 A scene's options are the fields of its options dataclass (``taichi_dem.scenes.drum.DrumOptions``
@@ -30,6 +33,7 @@ BENCHMARKS = {   # bench NAME: (module under taichi_dem.bench, one-line help)
     "lammps": ("lammps_vs_taichi", "side by side with LAMMPS's pair_style granular (needs lmp)"),
     "startup": ("startup", "time to the first step, cold and warm kernel cache"),
     "profile": ("profile", "each phase of a step timed alone, bed and drum"),
+    "sweep": ("sweep_speedup", "a local Dask sweep on 2 workers against 1 worker and one process"),
 }
 
 
@@ -122,6 +126,16 @@ def build_parser() -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=text, description=module.__doc__, formatter_class=raw)
         add_options(sub, getattr(module, cls_name))
         sub.set_defaults(func=lambda args, sub=sub, name=name: _run_scene(sub, name, args))
+    from .sweep import command as sweep_command
+    for name, text, add, func in (
+            ("sweep", "many runs of a scene on Dask: a grid or list of points -> results.csv",
+             sweep_command.add_sweep_arguments, sweep_command.sweep),
+            ("calibrate", "find mu, mu_r or wall mu that match measured drum angles (on the sweep)",
+             sweep_command.add_calibrate_arguments, sweep_command.calibrate)):
+        module = _module("sweep", "spec" if name == "sweep" else "calibrate")
+        sub = commands.add_parser(name, help=text, description=module.__doc__, formatter_class=raw)
+        add(sub)
+        sub.set_defaults(func=func)
     study = _module("bench", "accuracy_cost")
     sub = commands.add_parser("study", help="what accuracy costs: error against time per dt and precision",
                               description=study.__doc__, formatter_class=raw)
@@ -135,6 +149,14 @@ def build_parser() -> argparse.ArgumentParser:
         sub = names.add_parser(name, help=text, description=module.__doc__, formatter_class=raw)
         module.add_arguments(sub)
         sub.set_defaults(func=module.run)
+    export = commands.add_parser("export", help="a scene written for another code: export lammps SCENE",
+                                 description="Write a scene for another code (the same model and start).")
+    formats = export.add_subparsers(dest="format", required=True, metavar="FORMAT")
+    lammps = _module("export", "lammps")
+    sub = formats.add_parser("lammps", help="in.SCENE and data.grains for LAMMPS's pair_style granular",
+                             description=lammps.__doc__, formatter_class=raw)
+    lammps.add_arguments(sub)
+    sub.set_defaults(func=lammps.run)
     sub = commands.add_parser("info", help="version, Taichi arch, renderer found, thread count",
                               description="What this installation runs on.")
     sub.set_defaults(func=lambda args: print(info()))

@@ -33,13 +33,14 @@ def test_help_from_a_fresh_process_lists_every_command():
     out = subprocess.run([sys.executable, "-m", "taichi_dem.cli", "--help"], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    for name in ("drum", "collision", "study", "bench", "info"):
+    for name in ("drum", "collision", "sweep", "calibrate", "study", "bench", "export", "info"):
         assert name in out.stdout
     assert "[Taichi]" not in out.stdout
 
 
-@pytest.mark.parametrize("argv", [["drum"], ["collision"], ["study"], ["bench"], ["bench", "bed"],
-                                  ["bench", "drum"], ["bench", "lammps"], ["bench", "startup"], ["bench", "profile"], ["info"]])
+@pytest.mark.parametrize("argv", [["drum"], ["collision"], ["sweep"], ["calibrate"], ["study"], ["bench"], ["bench", "bed"],
+                                  ["bench", "drum"], ["bench", "lammps"], ["bench", "startup"], ["bench", "profile"], ["bench", "sweep"],
+                                  ["export"], ["export", "lammps"], ["export", "lammps", "drum"], ["info"]])
 def test_every_subcommand_has_help(argv, capsys):
     code, out, _ = exit_code(argv + ["--help"], capsys)
     assert code == 0 and out.startswith("usage: taichi-dem " + " ".join(argv))
