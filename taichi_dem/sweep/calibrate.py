@@ -17,8 +17,8 @@ The spec is a sweep spec (``scene = "drum"`` and ``[options]``) with, instead of
 
 Method: a response-surface search (Box and Wilson's idea, derivative-free). Each round
 runs, as one sweep, every target's conditions at ``values`` evenly spaced values of
-each parameter across the current box (their full factorial for two parameters), all
-points in parallel. Per target, a weighted least-squares plane through the runs inside
+each parameter across the current box (their full factorial for two parameters;
+staggered in later rounds, so no value runs twice), all points in parallel. Per target, a weighted least-squares plane through the runs inside
 the box (weights 1 / standard error of each run's angle, the errors scaled up by the
 fit's reduced chi-square when the scatter is larger) predicts the angle; the estimate
 is the parameter value that makes the predictions meet the targets in the weighted
@@ -135,9 +135,15 @@ def _targets(sweep: Spec, table, bounds) -> tuple:
     return tuple(out)
 
 
-def design(box: dict, values: int) -> list[dict]:
-    """Parameter values of one round: ``values`` evenly spaced per parameter, full factorial."""
-    axes = [np.linspace(lo, hi, values) for lo, hi in box.values()]
+def design(box: dict, values: int, round_index: int = 0) -> list[dict]:
+    """Parameter values of one round, full factorial: ``values`` evenly spaced per parameter
+    across the box, its ends included in the first round; later rounds stagger them
+    (offsets by the golden ratio), so a box that did not shrink still gets new values."""
+    if round_index == 0:
+        axes = [np.linspace(lo, hi, values) for lo, hi in box.values()]
+    else:
+        offset = (round_index * 0.6180339887498949) % 1.0
+        axes = [lo + (np.arange(values) + offset) / values * (hi - lo) for lo, hi in box.values()]
     return [dict(zip(box, map(float, p))) for p in itertools.product(*axes)]
 
 
@@ -146,42 +152,52 @@ def _sweep_of(spec: CalibrationSpec, points: list) -> Spec:
     return Spec(scene=s.scene, options=s.options, grid={}, points_list=tuple(points), name=s.name)
 
 
-def fit(runs: list, targets: tuple, names: list, box: dict) -> dict:
+def fit(runs: list, targets: tuple, names: list, box: dict, bounds: dict | None = None) -> dict:
     """The estimate from ``runs`` (dicts: target index, parameter values, angle, se) in
-    ``box`` (parameter -> (low, high)): a weighted plane per target, then the parameter values where the planes meet the
-    targets. Returns ``value``, ``se`` (per parameter), the targets' fitted angles and
-    the plane's reduced chi-square per target."""
+    ``box`` (parameter -> (low, high)): a weighted plane per target, then the parameter
+    values, kept within ``bounds`` (default: the box), where the planes meet the targets
+    (weighted least squares).
+    Returns ``value``, ``se`` (per parameter), the targets' fitted angles and each plane's
+    reduced chi-square. (A quadratic surface, tried, reported standard errors that were too
+    small on a curved response: 55 % of answers within one, not 68 %.)"""
     c = np.array([(box[n][0] + box[n][1]) / 2 for n in names])
     width = np.array([box[n][1] - box[n][0] for n in names])
-    planes = []
+    lo, hi = (np.array([(bounds or box)[n][e] for n in names]) - c for e in (0, 1))
+    surfaces = []
     for j in range(len(targets)):
         mine = [r for r in runs if r["target"] == j]
-        if len(mine) < len(names) + 1:
+        d = np.array([[r["params"][n] for n in names] for r in mine]) - c
+        distinct = min(len(np.unique(d[:, k])) for k in range(len(names))) if len(mine) else 0
+        x = np.hstack([np.ones((len(mine), 1)), d.reshape(len(mine), -1)])
+        if len(mine) < x.shape[1] or distinct < 2:
             raise ValueError(f"target {j} has {len(mine)} finished runs in the box: too few for a fit")
-        x = np.array([[1.0, *(r["params"][n] - c[k] for k, n in enumerate(names))] for r in mine])
         y = np.array([r["angle"] for r in mine])
         w = 1.0 / np.maximum([r["se"] for r in mine], MIN_RUN_SE_DEG) ** 2
         normal = x.T @ (w[:, None] * x)
         beta = np.linalg.solve(normal, x.T @ (w * y))
         dof = len(y) - len(beta)
         chi2 = float(np.sum(w * (y - x @ beta) ** 2) / dof) if dof > 0 else 1.0
-        planes.append((beta, np.linalg.inv(normal) * max(1.0, chi2), chi2))
-    slopes = np.array([b[1:] for b, _, _ in planes])
-    gap = np.array([t.angle_deg - b[0] for t, (b, _, _) in zip(targets, planes)])
+        surfaces.append((beta, np.linalg.inv(normal) * max(1.0, chi2), chi2))
+    slopes = np.array([b[1:] for b, _, _ in surfaces])
     d = np.zeros(len(names))
-    for _ in range(4):                 # the weights depend on where the prediction is made
-        design_row = np.concatenate([[1.0], d])
-        var = np.array([t.angle_se_deg**2 + design_row @ cov @ design_row for t, (_, cov, _) in zip(targets, planes)])
+    for _ in range(20):                    # the weights depend on where the prediction is made
+        f = np.concatenate([[1.0], d])
+        predicted = np.array([b @ f for b, _, _ in surfaces])
+        var = np.array([t.angle_se_deg**2 + f @ cov @ f for t, (_, cov, _) in zip(targets, surfaces)])
         normal = slopes.T @ (slopes / var[:, None])
         cov_d = np.linalg.pinv(normal)
         if np.linalg.cond(normal) > 1e12 or np.any(np.sqrt(np.diag(cov_d)) > 10 * width):
             raise ValueError(f"the angle does not change with {', '.join(names)} in the box "
                              f"(slopes {slopes.tolist()} deg per unit): cannot calibrate")
-        d = cov_d @ (slopes.T @ (gap / var))
+        gap = np.array([t.angle_deg for t in targets]) - predicted
+        step = cov_d @ (slopes.T @ (gap / var))
+        d = np.clip(d + step, lo, hi)
+        if np.all(np.abs(step) < 1e-9 * width):
+            break
     value = c + d
-    fitted = [float(b[0] + b[1:] @ d) for b, _, _ in planes]
+    fitted = [float(b @ np.concatenate([[1.0], d])) for b, _, _ in surfaces]
     return {"value": dict(zip(names, map(float, value))), "se": dict(zip(names, map(float, np.sqrt(np.diag(cov_d))))),
-            "fitted_deg": fitted, "chi2": [p[2] for p in planes]}
+            "fitted_deg": fitted, "chi2": [sf[2] for sf in surfaces]}
 
 
 def next_box(estimate: dict, box: dict, bounds: dict) -> dict:
@@ -203,13 +219,15 @@ def calibrate(spec: CalibrationSpec, evaluate) -> dict:
     box = dict(spec.bounds)
     runs, history, estimate = [], [], None
     for k in range(spec.rounds):
-        batch = [(j, {**t.conditions, **values}) for values in design(box, spec.values)
-                 for j, t in enumerate(spec.targets)]
-        for (j, params), result in zip(batch, evaluate([p for _, p in batch])):
+        seen = {(r["target"], tuple(r["params"][n] for n in names)) for r in runs}
+        batch = [(j, {**t.conditions, **values}) for values in design(box, spec.values, k)
+                 for j, t in enumerate(spec.targets)
+                 if (j, tuple(values[n] for n in names)) not in seen]      # a run is never counted twice
+        for (j, params), result in zip(batch, evaluate([p for _, p in batch]) if batch else ()):
             if result is not None and all(math.isfinite(v) for v in result):
                 runs.append({"target": j, "params": params, "angle": result[0], "se": result[1]})
         inside = [r for r in runs if all(box[n][0] - 1e-12 <= r["params"][n] <= box[n][1] + 1e-12 for n in names)]
-        estimate = fit(inside, spec.targets, names, box)
+        estimate = fit(inside, spec.targets, names, box, spec.bounds)
         history.append({"round": k + 1, "box": box, "runs": len(inside), **estimate})
         box = next_box(estimate, box, spec.bounds)
     at_bound = [n for n in names if min(abs(estimate["value"][n] - b) for b in spec.bounds[n])
