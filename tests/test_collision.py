@@ -1,5 +1,4 @@
 """Head-on collision of two equal grains against the closed form (docs/model.md, "Time step")."""
-import dataclasses
 
 import numpy as np
 import pytest

@@ -41,7 +41,6 @@ def test_pool_grows_instead_of_dropping_contacts():
 
 def test_oblique_frictional_collision_across_a_periodic_boundary_matches_the_interior_one():
     mat = td.Material()
-    r = mat.radius
     length = 0.012
 
     def run(offset_x):

@@ -1,5 +1,4 @@
 """Conservation laws of grain-grain contacts, and the energy balance of damped systems."""
-import dataclasses
 
 import numpy as np
 import pytest

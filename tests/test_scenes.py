@@ -3,7 +3,6 @@ scripts under scenes/ and the `taichi-dem` command run the same code."""
 import dataclasses
 import math
 import os
-import runpy
 import sys
 
 import numpy as np

@@ -1,5 +1,4 @@
 """Grain-wall contacts against closed forms: resting, sliding into rolling, drums."""
-import dataclasses
 import math
 
 import numpy as np

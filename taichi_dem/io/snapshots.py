@@ -1,8 +1,6 @@
 """Snapshots of the grain state: NPZ for Python users, VTK (.vtu) for ParaView."""
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from .atomic import atomic_path
