@@ -133,6 +133,7 @@ def queue_start(sim: ti.template()):
     sim._bad_grain[None] = sim.state.n
     sim._steps_done[None] = 0
     sim._device_rebuilds[None] = 0
+    sim._pool_full[None] = 0
 
 
 @ti.kernel
@@ -157,13 +158,19 @@ def advance_queued(sim: ti.template(), pool: ti.template()):
 @ti.kernel
 def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template()):
     """Rebuild the lists if a queued step asked for it (the steps since were no-ops). When
-    the lists no longer fit the pool, the rebuild flag stays up (the later steps are no-ops)
-    and the host grows the pool from the lists saved here (NeighbourList.rebuild(save_old=False))."""
-    grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
+    the lists no longer fit the pool, the rebuild flag stays up (the later steps are no-ops),
+    no later launch of the queue rebuilds again (that would save the cut lists over the
+    saved ones), and the host grows the pool from the lists saved here
+    (NeighbourList.rebuild(save_old=False))."""
+    grid.go[None] = 1 if (sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n
+                          and sim._pool_full[None] == 0) else 0
     grid.build_lists(sim.state, pool, pool, True)
-    if grid.go[None] == 1 and grid.max_needed[None] <= pool.capacity:
-        sim._rebuild_flag[None] = 0
-        sim._device_rebuilds[None] += 1
+    if grid.go[None] == 1:
+        if grid.max_needed[None] <= pool.capacity:
+            sim._rebuild_flag[None] = 0
+            sim._device_rebuilds[None] += 1
+        else:
+            sim._pool_full[None] = 1
 
 
 @ti.kernel

@@ -1,7 +1,12 @@
-"""A small rotating drum on the architecture named on the command line; writes its state.
+"""A small run on the architecture named on the command line; writes its state.
 
 Run by tests/test_gpu_path.py in a fresh process per architecture (Taichi has one
-architecture per process):  python tests/gpu_path_run.py ARCH OUT.npz
+architecture per process):  python tests/gpu_path_run.py ARCH OUT.npz [drum|pile]
+
+* drum: a small rotating drum (settled, then turned);
+* pile: a hard-compressed polydisperse pile whose contact pool starts with one slot per
+  grain and must grow twice during the run (on a GPU: lists that no longer fit, found by
+  a rebuild on the device, then grown by the host from the lists saved before it).
 """
 import sys
 
@@ -12,11 +17,42 @@ import taichi_dem as td
 from taichi_dem.fill import fill_drum, radii
 
 arch, out = sys.argv[1], sys.argv[2]
+scene = sys.argv[3] if len(sys.argv) > 3 else "drum"
 # fast_math=False: IEEE arithmetic in source order on both. Taichi's default (fast_math=True)
 # lets LLVM reassociate f64 arithmetic on the CPU (`fmul reassoc ninf nsz`), which lavapipe does
 # not; the 1-ulp differences (first at step ~5000 of this run) grow chaotically to 1.6 mm and
 # 0.17 m/s by the end. With it, the two runs agree to the bit.
 td.init(arch=arch, threads=1 if arch == "cpu" else None, fast_math=False)
+def pile():
+    mat = td.Material()
+    rng = np.random.default_rng(4)
+    n, side = 300, 0.0155
+    rad = rng.uniform(0.5e-3, 1.5e-3, n)
+    m = 5                                                     # 25 a layer, 3.1 mm apart
+    idx = np.stack(np.meshgrid(np.arange(m), np.arange(m), np.arange(n // m**2 + 1), indexing="ij"),
+                   -1).reshape(-1, 3)[:n]
+    pos = (idx + 0.5) * side / m + rng.uniform(-0.04e-3, 0.04e-3, (n, 3))
+    pos[:, 2] = 1.6e-3 + 3.1e-3 * idx[:, 2]
+    sim = td.Simulation(td.timestep.settling_material(mat), td.Effects(gravity=(0, 0, -100 * 9.81)),
+                        dt=td.dt_fraction(mat, 30, radius=0.5e-3), periodic={"x": (0, side), "y": (0, side)},
+                        contacts_per_grain=1, sort_every=10**9)
+    sim.add_wall(td.PlaneWall())
+    sim.add_particles(pos, velocity=rng.normal(0.0, 0.1, (n, 3)), radius=rad)
+    sim.step(1)
+    capacity = [sim.pool.capacity]
+    for _ in range(12):
+        sim.step(500)
+        capacity.append(sim.pool.capacity)
+    return sim, capacity
+
+
+if scene == "pile":
+    sim, capacity = pile()
+    snap = sim.snapshot()
+    np.savez(out, arch=ti.lang.impl.current_cfg().arch.name, touching=sim.touching_pairs(), capacity=capacity,
+             rebuilds=sim.rebuilds, **{k: snap[k] for k in ("position", "velocity", "angular_velocity")})
+    sys.exit(0)
+
 mat = td.Material()
 fx = td.Effects(tangential=True, rolling="sds", gravity=(0.0, 0.0, -9.81))
 drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.012, length=0.006, angular_velocity=0.0)

@@ -19,9 +19,9 @@ pytestmark = pytest.mark.skipif(not (gpu_runtime_present() and LAVAPIPE),
                                 reason="no Vulkan here (apt-get install mesa-vulkan-drivers)")
 
 
-def run_on(arch, tmp_path):
-    out = tmp_path / f"{arch}.npz"
-    proc = subprocess.run([sys.executable, os.path.join(HERE, "gpu_path_run.py"), arch, str(out)],
+def run_on(arch, tmp_path, scene="drum"):
+    out = tmp_path / f"{arch}_{scene}.npz"
+    proc = subprocess.run([sys.executable, os.path.join(HERE, "gpu_path_run.py"), arch, str(out), scene],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return np.load(out)
@@ -33,5 +33,17 @@ def test_a_drum_on_vulkan_follows_the_cpu_trajectory_to_the_bit(tmp_path):
     # the drum turned and the grains are in contact: the run exercised the contact pool and walls
     assert int(cpu["touching"]) > 100 and int(cpu["rebuilds"]) > 1
     assert np.abs(cpu["velocity"]).max() > 1e-3
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(vk[key], cpu[key], err_msg=key)
+
+
+def test_a_pool_that_grows_during_the_run_on_vulkan_follows_the_cpu_to_the_bit(tmp_path):
+    """On a GPU the lists are rebuilt on the device; lists that no longer fit stop the queue,
+    and the host grows the pool from the lists saved before that rebuild: no contact and no
+    history may be lost on the way (a second rebuild in the same queue once lost them)."""
+    cpu, vk = run_on("cpu", tmp_path, "pile"), run_on("vulkan", tmp_path, "pile")
+    assert list(cpu["capacity"]) == list(vk["capacity"])
+    assert cpu["capacity"][0] == 1 and len(set(cpu["capacity"][1:])) >= 2   # it grew during the run
+    assert int(vk["rebuilds"]) == int(cpu["rebuilds"])
     for key in ("position", "velocity", "angular_velocity"):
         np.testing.assert_array_equal(vk[key], cpu[key], err_msg=key)
