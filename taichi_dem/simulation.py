@@ -223,7 +223,6 @@ class Simulation:
         self._steps_done = g.scalar(ti.i32)
         self._active = g.scalar(ti.i32)              # GPU queue: 1 while the queued steps run
         self._device_rebuilds = g.scalar(ti.i32)     # GPU queue: rebuilds the device ran
-        self._pool_full = g.scalar(ti.i32)           # GPU queue: 1 once new lists did not fit
         self._team = WorkerTeam(g, workers)
         g.finalize()
         self.coef = self._coefs.allocate(self.real)

@@ -82,7 +82,7 @@ def gather_and_update(sim: ti.template(), pool: ti.template(), i):
 
 @ti.func
 def _flags(sim: ti.template()):
-    code = sim._rebuild_flag[None]
+    code = 1 if sim._rebuild_flag[None] != 0 else 0     # 1: a rebuild is asked for; 2 (GPU): lists cut
     if sim._bad_grain[None] < sim.state.n:
         code |= NONFINITE
     return code
@@ -133,7 +133,6 @@ def queue_start(sim: ti.template()):
     sim._bad_grain[None] = sim.state.n
     sim._steps_done[None] = 0
     sim._device_rebuilds[None] = 0
-    sim._pool_full[None] = 0
 
 
 @ti.kernel
@@ -162,15 +161,14 @@ def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template())
     no later launch of the queue rebuilds again (that would save the cut lists over the
     saved ones), and the host grows the pool from the lists saved here
     (NeighbourList.rebuild(save_old=False))."""
-    grid.go[None] = 1 if (sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n
-                          and sim._pool_full[None] == 0) else 0
+    grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
     grid.build_lists(sim.state, pool, pool, True)
     if grid.go[None] == 1:
         if grid.max_needed[None] <= pool.capacity:
             sim._rebuild_flag[None] = 0
             sim._device_rebuilds[None] += 1
         else:
-            sim._pool_full[None] = 1
+            sim._rebuild_flag[None] = 2          # the lists were cut: the host grows the pool
 
 
 @ti.kernel
