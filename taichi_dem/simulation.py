@@ -236,7 +236,7 @@ class Simulation:
         # renew the order during the run on the CPU only: on Vulkan, writing a grain field from
         # the host (as a re-sort does) has overwritten the step flags of its field tree
         self._resort_every = self.sort_every if self._on_cpu else 0
-        self._check_every = 1         # GPU: steps queued between rebuild launches (adapted per queue)
+        self._check_every = 8         # GPU: steps queued between rebuild launches (adapted per queue)
         self._serial = n <= serial_below()
         self.contacts = NeighbourList(self.state, self.periodic, self.effects, cell_size, self.skin,
                                       self.contacts_per_grain, self._serial)

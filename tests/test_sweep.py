@@ -42,8 +42,9 @@ def drum_spec(**grid):
     (drum_spec(rpm=[30.0, "fast"]), "grid.rpm[1]"),                            # wrong type
     (drum_spec(periodic=[1]), "grid.periodic[0]"),                             # 1 is not a boolean
     (drum_spec(precision=["f16"]), "grid.precision[0]"),                       # not among the choices
-    (drum_spec(fill=[0.3, 1.5]), "fill"),                                      # the scene refuses it
-    (drum_spec(mu=[-0.1]), "mu"),                                              # Material refuses it
+    (drum_spec(fill=[0.3, 1.5]), "^fill: must be in"),                         # the scene refuses it
+    (drum_spec(mu=[-0.1]), "^Material: mu"),                                   # Material refuses it
+    (drum_spec(rpm=[30, 30.0]), "the same simulation"),                        # one point twice
     (drum_spec(out=["x"]), "grid.out"),                                        # the sweep sets it
     (drum_spec(radius=[1e-3]), "grid.radius"),                                 # the drum has grain_radius
     (dict(drum_spec(duration=[1.0])), "duration"),                             # in options and grid
@@ -54,6 +55,16 @@ def drum_spec(**grid):
 def test_bad_specs_are_refused_naming_the_key(raw, names):
     with pytest.raises(SpecError, match=names.replace("[", r"\[").replace("]", r"\]")):
         load(raw)
+
+
+def test_ids_do_not_depend_on_how_a_number_is_written_and_rows_keep_every_digit(tmp_path):
+    one, two = (load({"scene": "drum", "grid": {"rpm": [v], "mu_r": [0]}}).points()[0] for v in (30, 30.0))
+    assert one.id == two.id and one.params == {"rpm": 30.0, "mu_r": 0.0}
+    path = str(tmp_path / "results.csv")
+    f = ResultsFile(path, columns(["mu_r"], ["angle_deg"]))
+    f.append({"point": "a", "mu_r": 0.046352549156242116, "status": "done", "angle_deg": 1 / 3})
+    row = read(path)[0]
+    assert row["mu_r"] == 0.046352549156242116 and row["angle_deg"] == 1 / 3
 
 
 def test_grid_is_a_full_factorial_with_stable_ids(tmp_path):
@@ -92,6 +103,15 @@ def test_results_file_replaces_a_failed_row_and_refuses_another_header(tmp_path)
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".tmp")]             # no temporaries left
     with pytest.raises(ValueError, match="another sweep"):
         ResultsFile(path, columns(["fill"], ["angle_deg"]))
+
+
+def test_cluster_arguments_are_checked(tmp_path):
+    from taichi_dem.sweep import run
+    spec = {"scene": "collision", "grid": {"speed": [0.1]}}
+    for kw, name in ((dict(scheduler="tcp://127.0.0.1:1", workers=2), "workers"), (dict(threads=0), "threads"),
+                     (dict(timeout=-1.0), "timeout")):
+        with pytest.raises(ValueError, match=name):
+            run(spec, str(tmp_path), **kw)
 
 
 def test_local_layout_never_oversubscribes(monkeypatch):
@@ -180,6 +200,7 @@ def test_calibration_spec_is_checked():
                          (dict(targets=[{"rpm": 30.0}]), "angle_deg"),
                          (dict(targets=[{"rpm": 30.0, "angle_deg": 30.0, "mu_r": 0.1}]), "mu_r"),
                          (dict(calibrate={"rounds": 0}), "rounds"),
+                         (dict(parameters={"seed": [0, 5]}), "parameters.seed: only a number"),
                          (dict(scene="collision"), "drum")):
         with pytest.raises(SpecError, match=name):
             cal.load({**base, **change})
@@ -238,7 +259,9 @@ def test_calibration_refuses_a_parameter_the_angle_ignores():
 @pytest.mark.slow
 def test_drum_calibration_recovers_the_rolling_friction_that_made_its_target(tmp_path):
     """Targets made by the simulator itself at mu_r = 0.05 come back as 0.05 within the
-    reported uncertainty (the drum of SMALL_DRUM, 4 s of rotation per run)."""
+    reported uncertainty (the drum of SMALL_DRUM, 4 s of rotation per run). A weak check:
+    one run of so small a drum leaves a standard error near 0.05, so the bound below only
+    catches an answer far off or an uncertainty grown past it."""
     from taichi_dem.sweep import run
     spec_text = SMALL_DRUM.replace("duration = 2.0", "duration = 4.0")
     truth = run(load_text(tmp_path, spec_text + "[grid]\nrpm = [10.0]\nmu_r = [0.05]\n"), str(tmp_path / "truth"),

@@ -176,7 +176,7 @@ def _head_on(o: AccuracyOptions, mat: Material) -> dict:
             "uncertainty": math.nan, "restitution": res.restitution, "restitution_closed_form": e0,
             "contact_time_s": res.contact_time, "contact_time_closed_form_s": tc0,
             "cost_run_restitution": float(np.mean(e_pairs)), "cost_run_deviation": deviation,
-            **_cost(2 * o.pairs, res.steps, wall, dt)}
+            **_cost(2 * o.pairs, res.steps - 1, wall, dt)}            # _timed_steps times all but the first
 
 
 def _wall(o: AccuracyOptions, mat: Material) -> dict:
@@ -211,7 +211,7 @@ def _wall(o: AccuracyOptions, mat: Material) -> dict:
             "tangential_velocity_m_s": res.tangential_velocity, "reference_spin_rad_s": ref.spin,
             "reference_tangential_velocity_m_s": ref.tangential_velocity,
             "cost_run_restitution": float(np.mean(e_grains)), "cost_run_deviation": deviation,
-            **_cost(o.pairs, res.steps, wall, dt)}
+            **_cost(o.pairs, res.steps - 1, wall, dt)}                # _timed_steps times all but the first
 
 
 def packing_energy(snap, mat: Material, side: float) -> float:

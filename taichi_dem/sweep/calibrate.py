@@ -16,21 +16,22 @@ The spec is a sweep spec (``scene = "drum"`` and ``[options]``) with, instead of
     values = 4                  # values per parameter in a round (default 4; 3 for two parameters)
 
 Method: a response-surface search (Box and Wilson's idea, derivative-free). Each round
-runs, as one sweep, every target's conditions at ``values`` evenly spaced values of
-each parameter across the current box (their full factorial for two parameters;
-staggered in later rounds, so no value runs twice), all points in parallel. Per target, a weighted least-squares plane through the runs inside
-the box (weights 1 / standard error of each run's angle, the errors scaled up by the
-fit's reduced chi-square when the scatter is larger) predicts the angle; the estimate
-is the parameter value that makes the predictions meet the targets in the weighted
-least-squares sense, each target weighted by the variance of its measurement plus the
-prediction's variance there. Its standard error propagates the same variances through
-the fitted slopes. The next box is centred on the estimate, half as wide, but never
-narrower than 3 standard errors: near the answer the plane is a good model, and the
-runs of earlier rounds that fall inside the box still count. A derivative-free
-optimiser library (Nelder-Mead, CMA-ES, Bayesian optimisation) would spend its runs
-one or a few at a time on a noisy objective; here the model is a linear fit, a few
-lines of numpy, and every round is a parallel sweep that resumes after an interruption
-like any other (the runs of all rounds are the rows of ``DIR/results.csv``).
+runs, as one sweep, every target's conditions at ``values`` evenly spaced values of each
+parameter across the current box (their full factorial for two parameters; staggered in
+later rounds, so no value runs twice), all points in parallel. Per target, a weighted
+least-squares plane through the runs inside the box (weights 1 / variance of each run's
+angle, the variances scaled up by the fit's reduced chi-square when the scatter is
+larger) predicts the angle; the estimate is the parameter value, kept within the bounds,
+that makes the predictions meet the targets in the weighted least-squares sense, each
+target weighted by the variance of its measurement plus the prediction's variance there.
+Its standard error propagates the same variances through the fitted slopes. The next box
+is centred on the estimate, half as wide, but never narrower than 3 standard errors
+either side: near the answer the plane is a good model, and the runs of earlier rounds
+that fall inside the box still count. A derivative-free optimiser library (Nelder-Mead,
+CMA-ES, Bayesian optimisation) would spend its runs one or a few at a time on a noisy
+objective; here the model is a linear fit, a few lines of numpy, and every round is a
+parallel sweep that resumes after an interruption like any other (the runs of all rounds
+are the rows of ``DIR/results.csv``).
 
 Writes ``DIR/calibration.csv`` (one row per round: box, estimate, standard error, runs)
 and ``DIR/calibration.json`` (the answer).
@@ -48,7 +49,7 @@ import numpy as np
 from ..io.atomic import write_text
 from . import runner
 from .results import read
-from .spec import Spec, SpecError, check, check_value, make_point, read_spec
+from .spec import Spec, SpecError, _kind, canonical, check, check_value, make_point, read_spec
 
 #: A run's angle standard error is taken as at least this [deg] in the weights (a run
 #: too short for blocks reports 0).
@@ -109,6 +110,9 @@ def _bounds(sweep: Spec, table) -> dict:
             raise SpecError(f"parameters.{key} must be [low, high], got {pair!r}")
         for k, v in enumerate(pair):
             check_value(sweep.scene, f"parameters.{key}[{k}]", key, v)
+        if _kind(sweep.scene, key) is not float:
+            raise SpecError(f"parameters.{key}: only a number-valued option or Material field can be "
+                            f"calibrated, and {key} is not one")
         if not isinstance(pair[0], (int, float)) or not pair[0] < pair[1]:
             raise SpecError(f"parameters.{key} must be two numbers, low < high, got {pair!r}")
         bounds[key] = (float(pair[0]), float(pair[1]))
@@ -169,8 +173,9 @@ def fit(runs: list, targets: tuple, names: list, box: dict, bounds: dict | None 
         d = np.array([[r["params"][n] for n in names] for r in mine]) - c
         distinct = min(len(np.unique(d[:, k])) for k in range(len(names))) if len(mine) else 0
         x = np.hstack([np.ones((len(mine), 1)), d.reshape(len(mine), -1)])
-        if len(mine) < x.shape[1] or distinct < 2:
-            raise ValueError(f"target {j} has {len(mine)} finished runs in the box: too few for a fit")
+        if len(mine) < x.shape[1] or distinct < 2 or np.linalg.matrix_rank(x) < x.shape[1]:
+            raise ValueError(f"target {j} has {len(mine)} finished runs in the box, too few (or all in a line) "
+                             f"for a fit of {', '.join(names)}: see the failed rows of results.csv")
         y = np.array([r["angle"] for r in mine])
         w = 1.0 / np.maximum([r["se"] for r in mine], MIN_RUN_SE_DEG) ** 2
         normal = x.T @ (w[:, None] * x)
@@ -201,8 +206,8 @@ def fit(runs: list, targets: tuple, names: list, box: dict, bounds: dict | None 
 
 
 def next_box(estimate: dict, box: dict, bounds: dict) -> dict:
-    """Centred on the estimate, half as wide, never narrower than 3 standard errors nor
-    wider than before, inside the bounds."""
+    """Centred on the estimate, half as wide, never narrower than 3 standard errors either
+    side nor wider than before, inside the bounds."""
     out = {}
     for n, (lo, hi) in box.items():
         half = min((hi - lo) / 2, max((hi - lo) / 4, 3 * estimate["se"][n]))
@@ -247,7 +252,7 @@ def run(spec, out: str | None = None, **sweep_options) -> dict:
         rows = {r["point"]: r for r in read(os.path.join(out, "results.csv"))}
         results = []
         for p in points:
-            r = rows.get(make_point(spec.sweep.scene, {**spec.sweep.options, **p}).id)
+            r = rows.get(make_point(spec.sweep.scene, canonical(spec.sweep.scene, {**spec.sweep.options, **p})).id)
             results.append((float(r["angle_deg"]), float(r["angle_se_deg"])) if r and r["status"] == "done" else None)
         return results
 

@@ -13,11 +13,6 @@ REGIMES = ((1e-4, "slumping"), (1e-2, "rolling"), (1e-1, "cascading"), (1.0, "ca
 SPEED_KEYS = ("rpm",)
 
 
-def regime(froude: float) -> str:
-    """The flow regime a drum at Froude number ``froude`` is expected in."""
-    return next(name for upper, name in REGIMES if froude < upper)
-
-
 def angle_against_froude(rows, varied, path) -> str:
     """Angle of repose (+- its standard error) against Froude number, one curve per
     combination of the other varied keys (friction, fill...), regimes shaded; to ``path``."""

@@ -70,13 +70,19 @@ def versions() -> dict:
             out[column] = version(package)
         except PackageNotFoundError:
             out[column] = ""
-    here = os.path.dirname(os.path.abspath(__file__))
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))      # .../taichi_dem
+    out["git_commit"] = ""
     try:
-        commit = subprocess.run(["git", "-C", here, "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                                text=True, timeout=10)
-        out["git_commit"] = commit.stdout.strip() if commit.returncode == 0 else ""
+        top = subprocess.run(["git", "-C", package, "rev-parse", "--show-toplevel"], capture_output=True,
+                             text=True, timeout=10)
+        # only a checkout of taichi_dem itself (an install inside another repository has none)
+        if top.returncode == 0 and os.path.isfile(os.path.join(top.stdout.strip(), "taichi_dem", "__init__.py")) \
+                and os.path.samefile(os.path.join(top.stdout.strip(), "taichi_dem"), package):
+            commit = subprocess.run(["git", "-C", package, "describe", "--always", "--dirty", "--abbrev=12"],
+                                    capture_output=True, text=True, timeout=10)
+            out["git_commit"] = commit.stdout.strip() if commit.returncode == 0 else ""
     except (OSError, subprocess.TimeoutExpired):
-        out["git_commit"] = ""
+        pass
     return out
 
 
@@ -91,9 +97,11 @@ def run_here(scene: str, params: dict, out: str) -> dict:
     asked_snapshots = getattr(o, "snapshots", None)
     if asked_snapshots is False:                          # the time-averaged angle reads them
         o = dataclasses.replace(o, snapshots=True)
-    result = module.run(o, material=material)
-    if asked_snapshots is False:
-        shutil.rmtree(os.path.join(out, "snapshots"), ignore_errors=True)
+    try:
+        result = module.run(o, material=material)
+    finally:
+        if asked_snapshots is False:
+            shutil.rmtree(os.path.join(out, "snapshots"), ignore_errors=True)
     return {**params, "status": "done", "error": "", **module.metrics(result)}
 
 

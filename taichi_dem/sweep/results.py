@@ -55,7 +55,7 @@ class ResultsFile:
 
 def _text(value) -> str:
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else f"{value:.9g}"
+        return "nan" if math.isnan(value) else repr(value)          # every digit: a row reproduces its point
     if isinstance(value, bool):
         return "true" if value else "false"
     return " ".join(str(value).split()) if isinstance(value, str) else str(value)

@@ -30,6 +30,13 @@ def run(spec, out: str | None = None, *, scheduler: str | None = None, workers: 
     and which are done, run nothing.
     """
     spec = load(spec)
+    if scheduler and workers is not None:
+        raise ValueError("workers sets the local cluster's size: with scheduler, the cluster's own workers run the points")
+    for name, value in (("workers", workers), ("threads", threads)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+            raise ValueError(f"{name} must be an integer >= 1 or None, got {value!r}")
+    if timeout is not None and not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
+        raise ValueError(f"timeout must be a number of seconds > 0 or None, got {timeout!r}")
     out = os.path.abspath(out or default_out(spec))
     points = spec.points()
     module = SCENES[spec.scene][0]
@@ -50,7 +57,8 @@ def run(spec, out: str | None = None, *, scheduler: str | None = None, workers: 
         with cluster.connect(len(todo), scheduler, workers, threads) as (client, per_point, where):
             summary["cluster"] = where
             _run_points(client, spec.scene, todo, out, per_point, timeout, results, progress)
-    rows = read(csv_path)
+    ids = {p.id for p in points}
+    rows = [r for r in read(csv_path) if r["point"] in ids]      # rows of other specs in DIR are kept, not shown
     summary.update(rows=rows, failed=sum(r["status"] != "done" for r in rows))
     if plot and spec.scene == "drum" and any(r["status"] == "done" for r in rows):
         summary["plot"] = plots.angle_against_froude(rows, spec.varied(), os.path.join(out, "angle_vs_froude.png"))

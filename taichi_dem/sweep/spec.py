@@ -87,12 +87,27 @@ class Spec:
             rows = [dict(zip(names, values)) for values in itertools.product(*self.grid.values())]
         else:
             rows = [dict(p) for p in self.points_list]
-        return [make_point(self.scene, {**self.options, **row}) for row in rows]
+        return [make_point(self.scene, canonical(self.scene, {**self.options, **row})) for row in rows]
 
     def varied(self) -> list[str]:
         """The keys that take more than one value across the points."""
         points = self.points()
         return [k for k in self.keys() if len({json.dumps(p.params.get(k)) for p in points}) > 1]
+
+
+def canonical(scene: str, params: dict) -> dict:
+    """``params`` with the values of number-typed keys as floats (``rpm = 30`` and ``rpm = 30.0``
+    are one simulation, so one point id)."""
+    return {k: float(v) if _kind(scene, k) is float else v for k, v in params.items()}
+
+
+def _kind(scene: str, key: str):
+    cls = SCENES[scene][1]
+    if key in {f.name for f in dataclasses.fields(cls)}:
+        kind = typing.get_type_hints(cls)[key]
+        return kind if kind in (bool, int, float, str) else next(a for a in typing.get_args(kind)
+                                                                 if a is not type(None))
+    return float if key in MATERIAL_FIELDS else None
 
 
 def make_point(scene: str, params: dict) -> Point:
@@ -161,7 +176,11 @@ def check(raw: dict, name: str = "sweep", extra_tables: tuple = ()) -> Spec:
                 raise SpecError(f"points[{k}].{key} is also in [options]")
             check_value(scene, f"points[{k}].{key}", key, value)
     spec = Spec(scene=scene, options=options, grid=grid, points_list=tuple(points), name=name)
-    for point in spec.points():
+    seen = {}
+    for k, point in enumerate(spec.points()):
+        if point.id in seen:
+            raise SpecError(f"points {seen[point.id]} and {k} are the same simulation: {point.params}")
+        seen[point.id] = k
         build_options(scene, point)              # what the scene itself refuses, before any run
     return spec
 
@@ -176,14 +195,11 @@ def _table(raw: dict, name: str) -> dict:
 def check_value(scene: str, where: str, key: str, value) -> None:
     """Refuse an unknown key or a value of the wrong type; ``where`` names it in the spec."""
     cls = SCENES[scene][1]
-    hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     if key in SET_BY_SWEEP:
         raise SpecError(f"{where}: {key!r} is set by the sweep for each point (use --out for the folder)")
     if key in fields:
-        kind = hints[key]
-        if kind not in (bool, int, float, str):
-            kind = next(a for a in typing.get_args(kind) if a is not type(None))      # Optional[X]
+        kind = _kind(scene, key)                                                     # Optional[X]: X
         choices = fields[key].metadata.get("choices")
     elif key in MATERIAL_FIELDS:
         if key == "radius" and "grain_radius" in fields:
