@@ -39,6 +39,16 @@ def _crossing(t0, d0, t1, d1):
     return t0 + (t1 - t0) * (0.0 - d0) / (d1 - d0)
 
 
+def head_on_start(material: Material, speed: float, dt: float):
+    """Positions [m] and velocities [m/s] (2, 3) of two grains about to collide head-on
+    along x at relative speed ``speed``, 2.5 steps of ``dt`` [s] apart, centred on 0 (how
+    :func:`head_on`, the LAMMPS export and the accuracy study start them)."""
+    r, gap = material.radius, 2.5 * speed * dt
+    position = np.array([[-r - gap / 2, 0.0, 0.0], [r + gap / 2, 0.0, 0.0]])
+    velocity = np.array([[speed / 2, 0.0, 0.0], [-speed / 2, 0.0, 0.0]])
+    return position, velocity
+
+
 def head_on(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
             dt: float | None = None, precision: str = "f64", origin=(0.0, 0.0, 0.0)) -> CollisionResult:
     """Collide two equal grains head-on at relative speed ``speed`` [m/s] along x.
@@ -52,11 +62,9 @@ def head_on(material: Material | None = None, effects: Effects | None = None, sp
         dt = timestep.dt_fraction(material, 50.0)
     t_c = timestep.contact_time(material)
     r = material.radius
-    gap = 2.5 * speed * dt
     sim = Simulation(material, effects, dt=dt, precision=precision)
-    o = np.asarray(origin, dtype=float)
-    sim.add_particles(o + [[-r - gap / 2, 0, 0], [r + gap / 2, 0, 0]],
-                      velocity=[[speed / 2, 0, 0], [-speed / 2, 0, 0]])
+    position, velocity = head_on_start(material, speed, dt)
+    sim.add_particles(np.asarray(origin, dtype=float) + position, velocity=velocity)
     times, overlaps = [], []
     max_steps = int(math.ceil(4.0 * t_c / dt)) + 10
     for _ in range(max_steps):

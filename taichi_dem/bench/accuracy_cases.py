@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 from .. import timestep
-from ..analysis.collision import head_on, wall_impact, wall_restitution
+from ..analysis.collision import head_on, head_on_start, wall_impact, wall_restitution
 from ..analysis.surface import SurfaceAccumulator
 from ..backend import ensure_initialized
 from ..fill import fill_drum, grains_for_fill, radii
@@ -157,11 +157,10 @@ def _head_on(o: AccuracyOptions, mat: Material) -> dict:
     res = head_on(mat, fx, speed=o.speed, dt=dt, precision=o.precision)
     e0, tc0 = timestep.restitution(mat), timestep.contact_time(mat)
     e_err, t_err = abs(res.restitution / e0 - 1), abs(res.contact_time / tc0 - 1)
-    r, gap = mat.radius, 2.5 * o.speed * dt               # as head_on lays out its pair
-    centres = _lattice(o.pairs, 3.0 * r, (1, 2))          # side by side across x: they never meet
-    one = np.array([[-r - gap / 2, 0, 0], [r + gap / 2, 0, 0]])
+    one, one_velocity = head_on_start(mat, o.speed, dt)  # the pair head_on runs
+    centres = _lattice(o.pairs, 3.0 * mat.radius, (1, 2))  # side by side across x: they never meet
     position = (centres[:, None, :] + one[None]).reshape(-1, 3)
-    velocity = np.tile([[o.speed / 2, 0, 0], [-o.speed / 2, 0, 0]], (o.pairs, 1))
+    velocity = np.tile(one_velocity, (o.pairs, 1))
 
     def make():
         sim = Simulation(mat, fx, dt=dt, precision=o.precision)

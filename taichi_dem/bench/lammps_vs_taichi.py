@@ -44,7 +44,8 @@ import numpy as np
 
 import taichi_dem as td
 from taichi_dem.analysis.collision import head_on
-from taichi_dem.export.lammps_deck import drum_box, head_on_start, model_vars, write_data
+from taichi_dem.analysis.collision import head_on_start
+from taichi_dem.export.lammps_deck import drum_box, model_vars, write_data
 from taichi_dem.scenes import drum as drum_scene
 
 from . import cache_dir, dense_bed, positive_int

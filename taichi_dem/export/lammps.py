@@ -36,13 +36,14 @@ import sys
 
 import numpy as np
 
+from ..analysis.collision import head_on_start
 from ..material import Effects, Material
 from ..scenes import collision as collision_scene
 from ..scenes import drum as drum_scene
 from ..timestep import contact_time, restitution
 
 from .lammps_deck import (DATA, GRAINS, SETTLE, check_exportable, command, comment, contacts, drum_box,
-                          granular_model, gravity, head_on_start, material_vars, number, system, variables,
+                          granular_model, gravity, material_vars, number, system, variables,
                           write_data)
 
 

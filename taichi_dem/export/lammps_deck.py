@@ -156,13 +156,3 @@ def drum_box(drum_radius: float, length: float, periodic: bool) -> tuple:
     edge = 1.02 * drum_radius
     half = length / 2 if periodic else 1.02 * length / 2
     return (-edge, edge), (-half, half), (-edge, edge)
-
-
-def head_on_start(mat: Material, speed: float, dt: float):
-    """Positions [m] and velocities [m/s] (2, 3) of two grains about to collide head-on
-    along x at relative speed ``speed``, 2.5 steps of ``dt`` [s] apart, as
-    :func:`taichi_dem.analysis.collision.head_on` starts them."""
-    r, gap = mat.radius, 2.5 * speed * dt
-    position = np.array([[-r - gap / 2, 0.0, 0.0], [r + gap / 2, 0.0, 0.0]])
-    velocity = np.array([[speed / 2, 0.0, 0.0], [-speed / 2, 0.0, 0.0]])
-    return position, velocity

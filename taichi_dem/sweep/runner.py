@@ -42,14 +42,13 @@ def run(spec, out: str | None = None, *, scheduler: str | None = None, workers: 
     module = SCENES[spec.scene][0]
     csv_path = os.path.join(out, "results.csv")
     header = columns(spec.keys(), module.METRICS)
-    done = ResultsFile(csv_path, header).finished() if os.path.exists(csv_path) else set()
-    todo = [p for p in points if p.id not in done]
+    results = ResultsFile(csv_path, header)        # reads the file if there is one; writes nothing yet
+    todo = [p for p in points if p.id not in results.finished()]
     summary = {"out": out, "csv": csv_path, "points": points, "done_before": len(points) - len(todo),
                "todo": todo}
     if dry_run:
         return summary
     os.makedirs(out, exist_ok=True)
-    results = ResultsFile(csv_path, header)
     write_text(os.path.join(out, "spec.json"), json.dumps(
         {"scene": spec.scene, "options": spec.options, "grid": spec.grid, "points": list(spec.points_list)},
         indent=1))
