@@ -18,10 +18,11 @@ from .backend import ensure_initialized, init
 from .material import ROLLING_MODELS, Effects, Material
 from .simulation import NonFiniteStateError, Simulation
 from .timestep import contact_time, critical_dt, dt_fraction, restitution
+from .mesh_wall import MeshWall
 from .walls import Drum, PlaneWall
 
 __all__ = [
-    "Drum", "Effects", "Material", "NonFiniteStateError", "PlaneWall", "ROLLING_MODELS",
+    "Drum", "Effects", "Material", "MeshWall", "NonFiniteStateError", "PlaneWall", "ROLLING_MODELS",
     "Simulation", "contact_time", "critical_dt", "dt_fraction", "ensure_initialized", "init",
     "restitution",
 ]

@@ -19,6 +19,8 @@ from .contacts.neighbours import NeighbourList, count_touching
 from .drum_motion import DrumMotion
 from .fields import FieldGroup
 from .material import Effects, Material
+from .mesh_geometry import MeshSet
+from .mesh_wall import MeshWall
 from .periodic import Periodic, parse_periodic
 from .startup_checks import check_inside_walls, warn_initial_overlaps
 from .state import ParticleState
@@ -105,9 +107,9 @@ class Simulation:
 
     # ---------------------------------------------------------------- set-up
     def add_wall(self, wall) -> int:
-        """Add a :class:`PlaneWall` or :class:`Drum`; return its index."""
+        """Add a :class:`PlaneWall`, :class:`Drum` or :class:`MeshWall`; return its index."""
         if not isinstance(wall, WALL_TYPES):
-            raise TypeError(f"wall must be a PlaneWall or Drum, got {type(wall).__name__}")
+            raise TypeError(f"wall must be a PlaneWall, Drum or MeshWall, got {type(wall).__name__}")
         self._require_not_built("add_wall")
         own = [m for m in wall.surface_materials if m is not None]
         for m in own:
@@ -115,7 +117,7 @@ class Simulation:
         timestep.check_dt(self.dt, self.material, self.effects, walls=own)
         self.walls.append(wall)
         k = len(self.walls) - 1
-        if isinstance(wall, Drum):
+        if isinstance(wall, (Drum, MeshWall)):
             self.drums.add(k, wall.angular_velocity)
         return k
 
@@ -155,18 +157,20 @@ class Simulation:
             self._write_coefficients()
 
     def set_drum_speed(self, wall: int, angular_velocity: float):
-        """Set the angular velocity [rad/s] of the drum added as wall index ``wall``."""
+        """Set the angular velocity [rad/s] of the drum or mesh wall added as wall index ``wall``."""
         omega = self.drums.set_speed(wall, angular_velocity, self.steps, self.dt)
-        if self._built:
+        if self._built and wall in self._drum_order:
             self._wall_set.set_omega(self._drum_order[wall], omega)
+        elif self._built:
+            self._write_mesh_motion()
 
     def drum_speed(self, wall: int) -> float:
-        """Angular velocity [rad/s] of drum ``wall``."""
+        """Angular velocity [rad/s] of drum (or mesh wall) ``wall``."""
         self.drums.check(wall)
         return self.drums.speeds[wall]
 
     def drum_angle(self, wall: int) -> float:
-        """Angle [rad] the drum ``wall`` has turned through since the start."""
+        """Angle [rad] the drum (or mesh wall) ``wall`` has turned through since the start."""
         return self.drums.angle(wall, self.steps, self.dt)
 
     def _wall_materials(self) -> list:
@@ -212,11 +216,16 @@ class Simulation:
         self.real = PRECISIONS[self.precision]
         self._on_cpu = backend.on_cpu()
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
+        self._coefs = CoefficientTable(self.material, self.walls)
+        # the meshes' fields first, in trees of their own (written as they are made)
+        self._mesh_walls = [k for k, w in enumerate(self.walls) if isinstance(w, MeshWall)]
+        self._meshes = MeshSet([self.walls[k] for k in self._mesh_walls], cell_size, self.real,
+                               [self._coefs.wall_rows[k][0] for k in self._mesh_walls])
         g = self._group = FieldGroup()
         self.state = ParticleState(g, n, self.real)
-        self._coefs = CoefficientTable(self.material, self.walls)
         self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, self._coefs.wall_rows)
-        self._drum_order = self.drums.order()
+        self._drum_order = {k: m for m, k in enumerate(
+            k for k, w in enumerate(self.walls) if isinstance(w, Drum))}
         self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
         self._rebuild_flag = g.scalar(ti.i32)
         self._bad_grain = g.scalar(ti.i32)
@@ -228,8 +237,9 @@ class Simulation:
         self.coef = self._coefs.allocate(self.real)
         self.state.load(pos - self.origin, vel, spin, angle, rad, self.material.density)
         self._wall_set.load(origin=self.origin)
-        for k, omega in self.drums.speeds.items():
-            self._wall_set.set_omega(self._drum_order[k], omega)
+        for k, m in self._drum_order.items():
+            self._wall_set.set_omega(m, self.drums.speeds[k])
+        self._write_mesh_motion()
         self.periodic.load()
         self._write_coefficients()
         self._reset_flags()
@@ -239,7 +249,7 @@ class Simulation:
         self._check_every = 8         # GPU: steps queued between rebuild launches (adapted per queue)
         self._serial = n <= serial_below()
         self.contacts = NeighbourList(self.state, self.periodic, self.effects, cell_size, self.skin,
-                                      self.contacts_per_grain, self._serial)
+                                      self.contacts_per_grain, self._serial, meshes=self._meshes)
         self._built = True
         self.contacts.rebuild(save_old=True)
         if not self._resuming:
@@ -256,6 +266,12 @@ class Simulation:
     def _workers_for(n: int) -> int:
         """CPU workers for n grains: one per thread, one for scenes too small to share."""
         return 1 if n < backend.WORKERS_FROM else team_size(backend.cpu_threads())
+
+    def _write_mesh_motion(self):
+        """The mesh walls' speeds, and their angles now (where the next launch starts)."""
+        if self._meshes.n:
+            self._meshes.load(self.origin, [self.drums.speeds[k] for k in self._mesh_walls],
+                              [self.drums.angle(k, self.steps, self.dt) for k in self._mesh_walls])
 
     def _write_coefficients(self):
         self._coefs.write(self.material, self.dt, self.skin, self.effects.gravity)
@@ -303,7 +319,7 @@ class Simulation:
         builds many simulations in one process should destroy each one it is done with."""
         if not self._built:
             return
-        for holder in (self.contacts, self._wall_set._params, self._coefs, self._group):
+        for holder in (self.contacts, self._wall_set._params, self._meshes, self._coefs, self._group):
             if holder is not None:
                 holder.destroy()
         self._built = False
@@ -343,7 +359,7 @@ class Simulation:
             if self._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
                 batch = min(batch, self._resort_every - self.steps % self._resort_every)
             if self._on_cpu:
-                code = stepping.advance_workers(self, self.pool, batch)
+                code = stepping.advance_workers(self, self.pool, self.contacts.mesh_lists, batch)
                 if code < 0:
                     raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
                                        "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
@@ -352,6 +368,7 @@ class Simulation:
             done = code >> 2
             self.steps += done
             remaining -= done
+            self._write_mesh_motion()
             if code & stepping.NONFINITE:
                 self._raise_nonfinite()
             if self._resort_every and self.steps % self._resort_every == 0:
@@ -369,9 +386,9 @@ class Simulation:
         queued = min(batch, stepping.GPU_QUEUE)
         while queued > 0:
             for _ in range(min(self._check_every, queued)):
-                stepping.advance_queued(self, pool)
+                stepping.advance_queued(self, pool, self.contacts.mesh_lists)
             queued -= self._check_every
-            stepping.rebuild_queued(self, grid, pool)
+            stepping.rebuild_queued(self, grid, pool, self.contacts.mesh_lists)
         code = stepping.queue_result(self)
         done, rebuilds = (code >> 2) & 0x3FFF, code >> 16
         self.contacts.rebuilds += rebuilds

@@ -30,6 +30,8 @@ Both return ``steps_done * 4 + flags`` (``REBUILD = 1``, ``NONFINITE = 2``;
 """
 import taichi as ti
 
+from .contacts.mesh_list import build_mesh_list
+from .forces.mesh_walls import mesh_loads, moved_off_mesh_lists
 from .forces.pairs import incoming_loads, own_pair_loads
 from .forces.walls import wall_loads
 from .integrate import positions, velocities
@@ -40,20 +42,25 @@ NONFINITE = 2
 
 
 @ti.func
-def grain_loads(sim: ti.template(), pool: ti.template(), i):
-    """Phase 1 for grain i: its own pairs' loads (stored per slot) and the walls'."""
+def grain_loads(sim: ti.template(), pool: ti.template(), meshes: ti.template(), i, step):
+    """Phase 1 for grain i, ``step`` steps into the launch: its own pairs' loads (stored per
+    slot), the walls' and the mesh walls' (``meshes``: their contact lists)."""
     c = sim.coef[0]
     force, torque = own_pair_loads(i, sim.state, pool, sim.periodic, c, sim.effects)
     if ti.static(sim._wall_set.n_surfaces > 0):
         f_w, t_w = wall_loads(i, sim.state, sim._wall_set, sim.coef, sim.effects)
         force += f_w
         torque += t_w
+    if ti.static(sim._meshes.n > 0):
+        f_m, t_m = mesh_loads(i, step, sim.state, sim._meshes, meshes.items, sim.coef, sim.effects)
+        force += f_m
+        torque += t_m
     sim.state.force[i] = force
     sim.state.torque[i] = torque
 
 
 @ti.func
-def gather_and_update(sim: ti.template(), pool: ti.template(), i):
+def gather_and_update(sim: ti.template(), pool: ti.template(), meshes: ti.template(), i, step):
     """Phase 2 for grain i: the partners' loads, symplectic Euler, the flags."""
     state = sim.state
     c = sim.coef[0]
@@ -75,6 +82,10 @@ def gather_and_update(sim: ti.template(), pool: ti.template(), i):
     moved = sim.periodic.min_image(r - state.position_at_build[i])
     if moved.norm_sqr() > c.half_skin_sq:
         sim._rebuild_flag[None] = 1
+    if ti.static(sim._meshes.n > 0):
+        # relative to a mesh, a grain may move a whole skin (the mesh is no moving grain)
+        if moved_off_mesh_lists(i, r, step + 1, state, sim._meshes, meshes.items, 4 * c.half_skin_sq, c.dt):
+            sim._rebuild_flag[None] = 1
     check = r.sum() + v.sum() + w.sum()
     if ti.math.isnan(check) or ti.math.isinf(check):
         ti.atomic_min(sim._bad_grain[None], i)
@@ -89,7 +100,7 @@ def _flags(sim: ti.template()):
 
 
 @ti.kernel
-def advance_workers(sim: ti.template(), pool: ti.template(), max_steps: ti.i32) -> ti.i32:
+def advance_workers(sim: ti.template(), pool: ti.template(), meshes: ti.template(), max_steps: ti.i32) -> ti.i32:
     """Up to ``max_steps`` steps on the CPU; stops after a step that raised a flag."""
     team = sim._team
     team.arrived[None] = 0
@@ -101,11 +112,11 @@ def advance_workers(sim: ti.template(), pool: ti.template(), max_steps: ti.i32) 
             running = 1
             while running:
                 for i in range(lo, hi):
-                    grain_loads(sim, pool, i)
+                    grain_loads(sim, pool, meshes, i, done)
                 generation += 1
                 team.barrier(generation)
                 for i in range(lo, hi):
-                    gather_and_update(sim, pool, i)
+                    gather_and_update(sim, pool, meshes, i, done)
                 generation += 1
                 team.barrier(generation)
                 done += 1
@@ -136,7 +147,7 @@ def queue_start(sim: ti.template()):
 
 
 @ti.kernel
-def advance_queued(sim: ti.template(), pool: ti.template()):
+def advance_queued(sim: ti.template(), pool: ti.template(), meshes: ti.template()):
     """One step unless a flag is up (GPU); a no-op after a flagged step until the next
     :func:`rebuild_queued` clears it. No read-back."""
     for i in range(sim.state.n):
@@ -146,16 +157,17 @@ def advance_queued(sim: ti.template(), pool: ti.template()):
         if i == 0:
             sim._active[None] = 1 if runs else 0
         if runs:
-            grain_loads(sim, pool, i)
+            grain_loads(sim, pool, meshes, i, sim._steps_done[None])
     for i in range(sim.state.n):
         if sim._active[None] == 1:
-            gather_and_update(sim, pool, i)
-            if i == 0:
-                sim._steps_done[None] += 1
+            gather_and_update(sim, pool, meshes, i, sim._steps_done[None])
+    # counted after the loop that reads it (the meshes' angles follow the count)
+    if sim._active[None] == 1:
+        sim._steps_done[None] += 1
 
 
 @ti.kernel
-def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template()):
+def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template()):
     """Rebuild the lists if a queued step asked for it (the steps since were no-ops). When
     the lists no longer fit the pool, the rebuild flag stays up (the later steps are no-ops),
     no later launch of the queue rebuilds again (that would save the cut lists over the
@@ -163,8 +175,15 @@ def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template())
     (NeighbourList.rebuild(save_old=False))."""
     grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
     grid.build_lists(sim.state, pool, pool, True)
+    fits = 1
+    for w in ti.static(range(sim._meshes.n)):
+        lst = meshes.items[w]
+        build_mesh_list(w, sim.state, sim._meshes, lst, lst, True, grid.skin[None], sim._steps_done[None],
+                        sim.coef[0].dt, grid.go)
+        if lst.max_needed[None] > lst.capacity:
+            fits = 0
     if grid.go[None] == 1:
-        if grid.max_needed[None] <= pool.capacity:
+        if grid.max_needed[None] <= pool.capacity and fits == 1:
             sim._rebuild_flag[None] = 0
             sim._device_rebuilds[None] += 1
         else:

@@ -14,6 +14,7 @@ import taichi as ti
 from ._validate import finite_vector, positive, real, unit_vector
 from .fields import FieldGroup
 from .material import CONTACT_COEFFICIENTS, Material
+from .mesh_wall import MeshWall
 
 
 def _check_material(material):
@@ -36,7 +37,8 @@ def check_wall_material(wall_material, grains):
 
 def wall_record(wall) -> dict:
     """A JSON-able record of ``wall`` (its type and fields, materials as dicts)."""
-    return {"type": type(wall).__name__, **dataclasses.asdict(wall)}
+    fields = wall.record() if hasattr(wall, "record") else dataclasses.asdict(wall)
+    return {"type": type(wall).__name__, **fields}
 
 
 def wall_from_record(record: dict):
@@ -137,7 +139,7 @@ class Drum:
         return (self.material, end)
 
 
-WALL_TYPES = (PlaneWall, Drum)
+WALL_TYPES = (PlaneWall, Drum, MeshWall)
 
 
 @ti.data_oriented

@@ -11,24 +11,44 @@ import numpy as np
 import taichi as ti
 
 from .grid import HashGrid
+from .mesh_list import MeshContactList, build_mesh_list
 from .pool import ContactPool
 from ..reorder import permute_pairs
+
+
+@ti.data_oriented
+class MeshLists:
+    """The contact lists of the mesh walls, one per mesh (``items``); a new holder is made
+    when one grows, so the kernels that take it as a template see the new fields."""
+
+    def __init__(self, items):
+        self.items = tuple(items)
+
+    def destroy(self):
+        for lst in self.items:
+            lst.destroy()
 
 
 class NeighbourList:
     """The hashed grid and the contact pool of ``state``'s grains."""
 
     def __init__(self, state, periodic, effects, cell_size: float, skin: float, capacity: int,
-                 serial: bool):
+                 serial: bool, meshes=None, mesh_capacity: int = 8):
         self.state = state
         self.effects = effects
+        self.skin = skin
         self.grid = HashGrid(state.n, cell_size, skin, periodic, state.real, serial)
         self.pool = ContactPool(state.n, capacity, state.real, effects)
+        self.meshes = meshes
+        n_meshes = 0 if meshes is None else meshes.n
+        self.mesh_lists = MeshLists(MeshContactList(state.n, mesh_capacity, state.real, effects)
+                                    for _ in range(n_meshes))
         self.rebuilds = 0
 
     def destroy(self):
         self.pool.destroy()
         self.grid.destroy()
+        self.mesh_lists.destroy()
 
     def rebuild(self, save_old: bool = True):
         """Rebuild the partner lists, growing the pool until every grain's list fits."""
@@ -42,7 +62,28 @@ class NeighbourList:
             self.pool = bigger
         if self.pool is not source:
             source.destroy()
+        self._rebuild_mesh_lists(save_old)
         self.rebuilds += 1
+
+    def _rebuild_mesh_lists(self, save_old: bool):
+        """Each mesh's list, grown until every grain's features fit."""
+        items = list(self.mesh_lists.items)
+        grew = False
+        for w, source in enumerate(items):
+            needed = _build_mesh(w, self.state, self.meshes, source, source, save_old, self.skin)
+            lst = source
+            while needed > lst.capacity:
+                bigger = lst.grown(needed, self.effects)
+                needed = _build_mesh(w, self.state, self.meshes, bigger, source, False, self.skin)
+                if lst is not source:
+                    lst.destroy()
+                lst = bigger
+            if lst is not source:
+                source.destroy()
+                items[w] = lst
+                grew = True
+        if grew:
+            self.mesh_lists = MeshLists(items)
 
     def restore(self, count: np.ndarray, partner: np.ndarray, history: dict):
         """Rebuild from the current positions, carrying the history of the lists given:
@@ -75,6 +116,16 @@ class NeighbourList:
         ``perm[k]``; see :func:`taichi_dem.reorder.permute_pairs`), histories carried."""
         count, partner, history = permute_pairs(*self.lists(), perm)
         self.restore(count, partner, history)
+
+
+@ti.kernel
+def _build_mesh(w: ti.template(), state: ti.template(), meshes: ti.template(), lst: ti.template(),
+                old: ti.template(), save_old: ti.template(), skin: ti.f64) -> ti.i32:
+    """Rebuild mesh ``w``'s list into ``lst`` (the mesh where the next launch starts);
+    return the most features a grain needed."""
+    lst.go[None] = 1
+    build_mesh_list(w, state, meshes, lst, old, save_old, skin, 0, 0.0, lst.go)
+    return lst.max_needed[None]
 
 
 @ti.kernel

@@ -1,0 +1,151 @@
+"""The sparse grain-mesh contact list of one mesh wall: per grain, the mesh's features
+within reach, with their contact histories.
+
+Slot ``(i, k)``, ``k < count[i]``, holds a feature (face, edge or vertex:
+:mod:`taichi_dem.mesh_topology`) within ``R_i + skin`` of grain i when the list
+was built, sorted by feature. The features are found through the mesh's grid of
+triangles (cells sized from the grains): the 27 cells around the grain's cell
+name the triangles near it, and each triangle within reach lends its face,
+edges and corners that are within reach, each once. Features farther than
+``R_i + skin`` cannot touch the grain before it has moved ``skin`` relative to
+the mesh (the distance to a feature changes no faster than the grain moves),
+so a grain that has moved that far in the mesh's frame asks for a rebuild.
+
+History per slot (``xi_t``, ``theta_r``, ``theta_tw``, as the grain pairs have),
+carried to the new slot of the same feature by each rebuild; the list grows as
+the contact pool does when a grain has more features than ``capacity``.
+"""
+import math
+
+import taichi as ti
+
+from ..fields import FieldGroup
+from ..mesh_geometry import N_FEATURES_PER_FACE
+
+
+@ti.data_oriented
+class MeshContactList:
+    """Per grain, up to ``capacity`` features of one mesh, with their contact histories."""
+
+    HISTORIES = ("xi_t", "theta_r", "theta_tw")
+
+    def __init__(self, n: int, capacity: int, real, effects):
+        self.n = n
+        self.capacity = capacity
+        self.real = real
+        self.tangential = effects.tangential
+        self.rolling_history = effects.rolling_history
+        self.twisting_history = effects.twisting_history
+        self.has_history = self.tangential or self.rolling_history or self.twisting_history
+        g = self._group = FieldGroup()
+        shape = (n, capacity)
+        self.count = g.scalar(ti.i32, (n,))
+        self.feature = g.scalar(ti.i32, shape)                     # feature id, ascending
+        self.at_build = g.vector(real, (n,))                       # grain centre in the mesh's frame at the build [m]
+        self.xi_t = g.vector(real, shape) if self.tangential else None           # [m]
+        self.theta_r = g.vector(real, shape) if self.rolling_history else None   # [rad]
+        self.theta_tw = g.scalar(real, shape) if self.twisting_history else None  # [rad]
+        if self.has_history:
+            self.old_count = g.scalar(ti.i32, (n,))
+            self.old_feature = g.scalar(ti.i32, shape)
+            self.old_xi_t = g.vector(real, shape) if self.tangential else None
+            self.old_theta_r = g.vector(real, shape) if self.rolling_history else None
+            self.old_theta_tw = g.scalar(real, shape) if self.twisting_history else None
+        self.kept = tuple(h for h in self.HISTORIES if getattr(self, h) is not None)   # histories on
+        self.max_needed = g.scalar(ti.i32)
+        self.go = g.scalar(ti.i32)                                 # 1: this launch rebuilds
+        g.finalize()
+
+    def grown(self, needed: int, effects):
+        """A larger list for ``needed`` features per grain (x1.25 headroom, multiple of 4)."""
+        capacity = max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
+        return MeshContactList(self.n, capacity, self.real, effects)
+
+    def destroy(self):
+        self._group.destroy()
+
+    @ti.func
+    def save_lists(self, i):
+        if ti.static(self.has_history):
+            c = self.count[i]
+            self.old_count[i] = c
+            for k in range(c):
+                self.old_feature[i, k] = self.feature[i, k]
+                for name in ti.static(self.kept):
+                    ti.static(getattr(self, "old_" + name))[i, k] = ti.static(getattr(self, name))[i, k]
+
+    @ti.func
+    def carry_history(self, i, old: ti.template()):
+        """Each slot's history from the same feature in ``old``'s saved list (zero if new)."""
+        if ti.static(self.has_history):
+            p = 0
+            old_n = old.old_count[i]
+            for k in range(self.count[i]):
+                f = self.feature[i, k]
+                while p < old_n and old.old_feature[i, p] < f:
+                    p += 1
+                found = p < old_n and old.old_feature[i, p] == f
+                for name in ti.static(self.kept):
+                    here = ti.static(getattr(self, name))
+                    value = here[i, k] * 0
+                    if found:
+                        value = ti.static(getattr(old, "old_" + name))[i, p]
+                    here[i, k] = value
+
+    @ti.func
+    def add(self, i, found, feature):
+        """Put ``feature`` in grain i's list unless it is there; return the new count."""
+        seen = False
+        for k in range(ti.min(found, self.capacity)):
+            if self.feature[i, k] == feature:
+                seen = True
+        if not seen:
+            if found < self.capacity:
+                self.feature[i, found] = feature
+            found += 1
+        return found
+
+    @ti.func
+    def build_row(self, i, c, reach, mesh: ti.template(), old: ti.template(), save_old: ti.template()):
+        """Grain i's list from its centre ``c`` in the mesh's frame and ``reach = R_i + skin``."""
+        if ti.static(save_old):
+            self.save_lists(i)
+        self.at_build[i] = c
+        home = mesh.cell_of(c)
+        found = 0
+        for o in range(27):
+            nc = home + ti.Vector([o % 3 - 1, (o // 3) % 3 - 1, o // 9 - 1])
+            b = mesh.hash(nc)
+            for q in range(mesh.bucket_start[b], mesh.bucket_start[b + 1]):
+                cq = mesh.entry_cell[q]
+                if cq[0] == nc[0] and cq[1] == nc[1] and cq[2] == nc[2]:
+                    f = mesh.entry_face[q]
+                    if mesh.face_distance(f, c) < reach:
+                        for m in range(N_FEATURES_PER_FACE):
+                            feature = mesh.feature_of_face(f, m)
+                            if mesh.feature_distance(feature, c) < reach:
+                                found = self.add(i, found, feature)
+        ti.atomic_max(self.max_needed[None], found)
+        kept = ti.min(found, self.capacity)
+        self.count[i] = kept
+        for k in range(1, kept):             # insertion sort, ascending
+            v = self.feature[i, k]
+            m = k - 1
+            while m >= 0 and self.feature[i, m] > v:
+                self.feature[i, m + 1] = self.feature[i, m]
+                m -= 1
+            self.feature[i, m + 1] = v
+        self.carry_history(i, old)
+
+
+@ti.func
+def build_mesh_list(w: ti.template(), state: ti.template(), meshes: ti.template(), lst: ti.template(),
+                    old: ti.template(), save_old: ti.template(), skin, step, dt, go: ti.template()):
+    """Rebuild mesh ``w``'s list ``lst`` for every grain (``old``: the previous lists), with
+    the mesh where it is ``step`` steps into the launch; a no-op unless ``go`` is 1."""
+    lst.max_needed[None] = 0
+    cos_t, sin_t = meshes.turn(w, step, dt)
+    for i in range(state.n):
+        if go[None] == 1:
+            c = meshes.to_mesh(w, state.position[i], cos_t, sin_t)
+            lst.build_row(i, c, state.radius[i] + skin, meshes.meshes[w], old, save_old)

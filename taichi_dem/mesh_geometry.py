@@ -1,0 +1,234 @@
+"""The mesh walls on the device: their features, their triangle grid and their motion.
+
+``MeshGeometry`` holds one :class:`~taichi_dem.mesh_wall.MeshWall` in its own
+frame (:mod:`taichi_dem.mesh_topology`), static for the whole run; ``MeshSet``
+holds every mesh of a simulation and their motion: the rotation centre, axis
+and speed, and the angle at the start of the current launch (a step ``s``
+steps into a launch sees the angle ``angle_start + omega dt s``). A grain's
+centre is turned into a mesh's frame, tested against the features there, and
+the contact normal turned back.
+"""
+import numpy as np
+import taichi as ti
+
+from .fields import FieldGroup
+from .mesh_topology import topology, triangle_grid
+
+N_FEATURES_PER_FACE = 7          # a face, its 3 edges, its 3 corners
+
+
+@ti.func
+def rotate(v, axis, cos_t, sin_t):
+    """``v`` turned by the angle (cos, sin) about unit ``axis`` (Rodrigues)."""
+    return v * cos_t + axis.cross(v) * sin_t + axis * (axis.dot(v) * (1 - cos_t))
+
+
+@ti.data_oriented
+class MeshGeometry:
+    """One mesh in its frame (vertices relative to its rotation centre at the start)."""
+
+    def __init__(self, wall, cell: float, real):
+        self.wall = wall
+        self.real = real
+        x = wall.vertices - np.asarray(wall.center)
+        top = topology(x, wall.faces)
+        grid = triangle_grid(x, wall.faces, cell)
+        self.n_faces, self.n_edges, self.n_vertices = len(wall.faces), len(top["edge_a"]), len(x)
+        self.n_features = self.n_faces + self.n_edges + self.n_vertices
+        self.n_buckets = grid["n_buckets"]
+        self.cell = cell
+        dtype = np.float32 if real == ti.f32 else np.float64
+        g = self._group = FieldGroup()
+        arrays = {
+            "x": (g.vector(real, (len(x),)), x),                                      # [m]
+            "face_vertex": (g.vector(ti.i32, (self.n_faces,)), wall.faces),
+            "face_normal": (g.vector(real, (self.n_faces,)), top["face_normal"]),
+            "face_edge": (g.vector(ti.i32, (self.n_faces,)), top["face_edge"]),
+            "face_inward": (g.vector(real, (self.n_faces, 3)), top["face_inward"]),   # [m]
+            "edge_a": (g.scalar(ti.i32, (self.n_edges,)), top["edge_a"]),
+            "edge_b": (g.scalar(ti.i32, (self.n_edges,)), top["edge_b"]),
+            "edge_dir": (g.vector(real, (self.n_edges,)), top["edge_dir"]),           # [m]
+            "edge_len2": (g.scalar(real, (self.n_edges,)), top["edge_len2"]),         # [m^2]
+            "edge_face_start": (g.scalar(ti.i32, (self.n_edges + 1,)), top["edge_face_start"]),
+            "edge_face_slot": (g.scalar(ti.i32, (len(top["edge_face_slot"]),)), top["edge_face_slot"]),
+            "vertex_edge_start": (g.scalar(ti.i32, (len(x) + 1,)), top["vertex_edge_start"]),
+            "vertex_edge": (g.scalar(ti.i32, (len(top["vertex_edge"]),)), top["vertex_edge"]),
+            "bucket_start": (g.scalar(ti.i32, (self.n_buckets + 1,)), grid["bucket_start"]),
+            "entry_face": (g.scalar(ti.i32, (len(grid["entry_face"]),)), grid["entry_face"]),
+            "entry_cell": (g.vector(ti.i32, (len(grid["entry_face"]),)), grid["entry_cell"]),
+        }
+        g.finalize()
+        for name, (field, values) in arrays.items():
+            setattr(self, name, field)
+            kind = dtype if field.dtype in (ti.f32, ti.f64) else np.int32
+            field.from_numpy(np.ascontiguousarray(values, dtype=kind))
+        self.grid_entries = len(grid["entry_face"])
+
+    def destroy(self):
+        self._group.destroy()
+
+    # ------------------------------------------------------------ the grid
+    @ti.func
+    def cell_of(self, c):
+        return ti.cast(ti.floor(c / self.cell), ti.i32)
+
+    @ti.func
+    def hash(self, cell):
+        h = (ti.cast(cell[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(cell[1], ti.u32) * ti.u32(19349663)) \
+            ^ (ti.cast(cell[2], ti.u32) * ti.u32(83492791))
+        return ti.cast(h & ti.u32(self.n_buckets - 1), ti.i32)
+
+    # ------------------------------------------------------------ features
+    @ti.func
+    def side(self, f, k, c):
+        """``(c - x_a) . inward[f, k]`` with ``a`` the lower vertex of the edge: > 0 on the
+        face's side of its edge k. The face test and the edge test read this same number."""
+        return (c - self.x[self.edge_a[self.face_edge[f][k]]]).dot(self.face_inward[f, k])
+
+    @ti.func
+    def along(self, e, c):
+        """``(c - x_a) . (x_b - x_a)`` [m^2]: in (0, len2) over the edge's interior."""
+        return (c - self.x[self.edge_a[e]]).dot(self.edge_dir[e])
+
+    @ti.func
+    def segment_distance(self, e, c):
+        t = ti.min(ti.max(self.along(e, c) / self.edge_len2[e], 0.0), 1.0)
+        return (c - self.x[self.edge_a[e]] - t * self.edge_dir[e]).norm()
+
+    @ti.func
+    def face_inside(self, f, c):
+        return self.side(f, 0, c) > 0 and self.side(f, 1, c) > 0 and self.side(f, 2, c) > 0
+
+    @ti.func
+    def face_height(self, f, c):
+        """Signed distance [m] of ``c`` from the face's plane, along its normal."""
+        return (c - self.x[self.face_vertex[f][0]]).dot(self.face_normal[f])
+
+    @ti.func
+    def face_distance(self, f, c):
+        """Distance [m] from ``c`` to the triangle ``f``."""
+        d = ti.abs(self.face_height(f, c))
+        if not self.face_inside(f, c):
+            # one call per statement: ti.min of two ti.func calls crashes Taichi 1.7's CPU backend
+            d = self.segment_distance(self.face_edge[f][0], c)
+            for k in range(1, 3):
+                d = ti.min(d, self.segment_distance(self.face_edge[f][k], c))
+        return d
+
+    @ti.func
+    def feature_of_face(self, f, m):
+        """Feature ``m`` (0..6) of face ``f``: the face, its edges, its corners."""
+        feature = f
+        if m >= 1 and m <= 3:
+            feature = self.n_faces + self.face_edge[f][m - 1]
+        elif m >= 4:
+            feature = self.n_faces + self.n_edges + self.face_vertex[f][m - 4]
+        return feature
+
+    @ti.func
+    def feature_distance(self, feature, c):
+        """Distance [m] from ``c`` to the feature (the listing test: 1-Lipschitz in ``c``)."""
+        d = ti.cast(0, self.real)
+        if feature < self.n_faces:
+            d = self.face_distance(feature, c)
+        elif feature < self.n_faces + self.n_edges:
+            d = self.segment_distance(feature - self.n_faces, c)
+        else:
+            d = (c - self.x[feature - self.n_faces - self.n_edges]).norm()
+        return d
+
+    @ti.func
+    def feature_contact(self, feature, c, radius):
+        """``(delta, n)``: the overlap [m] of a grain (centre ``c`` in the mesh's frame) with
+        the feature where its closest point is a local minimum of the distance to the
+        surface, else ``delta <= 0``; ``n``: unit normal from the feature to the grain."""
+        up = ti.Vector([0, 0, 1], dt=self.real)
+        delta = ti.cast(-1, self.real)
+        n = up
+        if feature < self.n_faces:
+            if self.face_inside(feature, c):
+                h = self.face_height(feature, c)
+                n = self.face_normal[feature] * (1 if h >= 0 else -1)
+                delta = radius - ti.abs(h)
+        else:
+            p = c * 0
+            ok = True
+            if feature < self.n_faces + self.n_edges:
+                e = feature - self.n_faces
+                s = self.along(e, c)
+                ok = s > 0 and s < self.edge_len2[e]
+                for q in range(self.edge_face_start[e], self.edge_face_start[e + 1]):
+                    slot = self.edge_face_slot[q]
+                    if self.side(slot // 3, slot % 3, c) > 0:
+                        ok = False
+                p = self.x[self.edge_a[e]] + (s / self.edge_len2[e]) * self.edge_dir[e]
+            else:
+                v = feature - self.n_faces - self.n_edges
+                for q in range(self.vertex_edge_start[v], self.vertex_edge_start[v + 1]):
+                    e = self.vertex_edge[q]
+                    s = self.along(e, c)
+                    if self.edge_a[e] == v:
+                        if s > 0:
+                            ok = False
+                    elif s < self.edge_len2[e]:
+                        ok = False
+                p = self.x[v]
+            if ok:
+                r = c - p
+                dist = r.norm()
+                if dist > 0:
+                    n = r / dist
+                delta = radius - dist
+        return delta, n
+
+
+@ti.data_oriented
+class MeshSet:
+    """Every mesh wall of a simulation and their motion (a struct per mesh, own tree)."""
+
+    def __init__(self, walls, cell: float, real, rows):
+        self.walls = [w for w in walls]
+        self.meshes = [MeshGeometry(w, cell, real) for w in self.walls]
+        self.rows = tuple(rows)              # each mesh's row of the coefficient table
+        self.n = len(self.meshes)
+        self._dtype = np.float32 if real == ti.f32 else np.float64
+        self._group = None
+        self.motion = None
+        if self.n:
+            vec = ti.types.vector(3, real)
+            self._group = FieldGroup()
+            self.motion = self._group.struct({"center": vec, "axis": vec, "omega": real,
+                                              "angle_start": real}, (self.n,))
+            self._group.finalize()
+
+    def load(self, origin, speeds, angles):
+        """Write the motion: centres relative to ``origin``, speeds [rad/s] and the angles
+        [rad] at the start of the next launch."""
+        if self.n:
+            self.motion.from_numpy({
+                "center": (np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype),
+                "axis": np.array([w.axis for w in self.walls], dtype=self._dtype),
+                "omega": np.array(speeds, dtype=self._dtype),
+                "angle_start": np.mod(np.array(angles, dtype=np.float64), 2 * np.pi).astype(self._dtype)})
+
+    def destroy(self):
+        for m in self.meshes:
+            m.destroy()
+        if self._group is not None:
+            self._group.destroy()
+
+    @ti.func
+    def turn(self, w: ti.template(), step, dt):
+        """``(cos, sin)`` of mesh ``w``'s angle ``step`` steps into the launch."""
+        t = self.motion[w].angle_start + self.motion[w].omega * dt * step
+        return ti.cos(t), ti.sin(t)
+
+    @ti.func
+    def to_mesh(self, w: ti.template(), r, cos_t, sin_t):
+        """A point ``r`` (simulation frame) in mesh ``w``'s frame."""
+        return rotate(r - self.motion[w].center, self.motion[w].axis, cos_t, -sin_t)
+
+    @ti.func
+    def to_world(self, w: ti.template(), v, cos_t, sin_t):
+        """A direction in mesh ``w``'s frame, back in the simulation's frame."""
+        return rotate(v, self.motion[w].axis, cos_t, sin_t)

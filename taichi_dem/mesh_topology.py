@@ -1,0 +1,155 @@
+"""A mesh's features and their neighbours, and the grid of its triangles (host, numpy).
+
+Everything here is computed once, in the mesh's own frame (coordinates
+relative to its rotation centre at the start): a rotating mesh is still there,
+and the grains are turned into its frame instead.
+
+Features are numbered faces first, then edges, then vertices:
+``[0, F)``, ``[F, F + E)``, ``[F + E, F + E + V)``. Edge ``e`` joins vertices
+``a < b``; local edge ``k`` of face ``f`` joins its corners ``k`` and ``k + 1``.
+"""
+import math
+
+import numpy as np
+
+
+def topology(x: np.ndarray, faces: np.ndarray) -> dict:
+    """Arrays of the mesh ``x`` (V, 3) [m], ``faces`` (F, 3):
+
+    * ``face_normal`` (F, 3): unit right-hand normal;
+    * ``face_edge`` (F, 3): the edge of each local edge;
+    * ``face_inward`` (F, 3, 3): per local edge, ``n_f x (x_(k+1) - x_k)``, in the
+      face's plane, perpendicular to the edge, pointing into the face [m];
+    * ``edge_a``, ``edge_b`` (E,), ``edge_dir`` (E, 3) ``x_b - x_a`` [m], ``edge_len2`` (E,) [m^2];
+    * ``edge_face_start`` (E + 1,), ``edge_face_slot``: per edge, the slots ``3 f + k`` of its faces;
+    * ``vertex_edge_start`` (V + 1,), ``vertex_edge``: per vertex, its edges.
+    """
+    f = faces.astype(np.int64)
+    corners = x[f]                                               # (F, 3, 3)
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    k_next = f[:, [1, 2, 0]]
+    lo, hi = np.minimum(f, k_next), np.maximum(f, k_next)
+    pairs = np.stack([lo.ravel(), hi.ravel()], axis=1)           # (3F, 2), slot 3 f + k
+    edges, face_edge = np.unique(pairs, axis=0, return_inverse=True)
+    face_edge = face_edge.reshape(-1, 3)
+    inward = np.cross(normal[:, None, :], x[k_next] - corners)   # (F, 3, 3)
+    order = np.argsort(face_edge.ravel(), kind="stable")
+    edge_face_start = np.searchsorted(face_edge.ravel()[order], np.arange(len(edges) + 1))
+    ends = np.concatenate([edges[:, 0], edges[:, 1]])
+    edge_ids = np.concatenate([np.arange(len(edges))] * 2)
+    by_vertex = np.argsort(ends, kind="stable")
+    vertex_edge_start = np.searchsorted(ends[by_vertex], np.arange(len(x) + 1))
+    direction = x[edges[:, 1]] - x[edges[:, 0]]
+    return {
+        "face_normal": normal, "face_edge": face_edge, "face_inward": inward,
+        "edge_a": edges[:, 0], "edge_b": edges[:, 1], "edge_dir": direction,
+        "edge_len2": np.einsum("ij,ij->i", direction, direction),
+        "edge_face_start": edge_face_start, "edge_face_slot": order,
+        "vertex_edge_start": vertex_edge_start, "vertex_edge": edge_ids[by_vertex],
+    }
+
+
+def point_triangle_distance(p, a, b, c):
+    """Distance [m] from points ``p`` (M, 3) to triangles ``(a, b, c)`` (M, 3 each)."""
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    h = np.einsum("ij,ij->i", p - a, n)
+    inside = np.ones(len(p), dtype=bool)
+    edge_dist = np.full(len(p), np.inf)
+    for u, v in ((a, b), (b, c), (c, a)):
+        d = v - u
+        inside &= np.einsum("ij,ij->i", p - u, np.cross(n, d)) >= 0
+        t = np.clip(np.einsum("ij,ij->i", p - u, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+        edge_dist = np.minimum(edge_dist, np.linalg.norm(p - u - t[:, None] * d, axis=1))
+    return np.where(inside, np.abs(h), edge_dist)
+
+
+def hash_cells(cells: np.ndarray, n_buckets: int) -> np.ndarray:
+    """The bucket of integer cells (M, 3): the same hash as the device's (``TriangleGrid``)."""
+    c = cells.astype(np.int64).astype(np.uint32)
+    h = (c[:, 0] * np.uint32(73856093)) ^ (c[:, 1] * np.uint32(19349663)) ^ (c[:, 2] * np.uint32(83492791))
+    return (h & np.uint32(n_buckets - 1)).astype(np.int64)
+
+
+def _split(tri: np.ndarray) -> np.ndarray:
+    """Each triangle (M, 3, 3) cut into four at its edge midpoints: (4 M, 3, 3)."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
+    return np.stack([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))],
+                    1).reshape(-1, 3, 3)
+
+
+def triangle_cells(x: np.ndarray, faces: np.ndarray, cell: float) -> tuple:
+    """Every (face, cell) with the cube of side ``cell`` [m] touching the face.
+
+    The grid is sized from the grains (``cell`` = 2 R_max + skin), not from the
+    triangles: a triangle larger than a cell is cut into pieces no longer than a
+    cell (so it lists about its area / cell^2 cells, never its bounding box's
+    volume), and each piece lists the cubes of its bounding box (at most 8) whose
+    centre is within the half diagonal of the piece: a superset of the cubes
+    the triangle crosses. Returns ``(face (M,), cells (M, 3))``, each pair once.
+    """
+    corners = x[faces]
+    longest = np.max(np.linalg.norm(corners - corners[:, [1, 2, 0]], axis=2), axis=1)
+    cuts = np.ceil(np.log2(np.maximum(longest / cell, 1.0))).astype(np.int64)
+    offsets = np.array([[i, j, k] for i in range(2) for j in range(2) for k in range(2)])
+    face_ids, cell_list = [], []
+    for level in np.unique(cuts):
+        ids = np.flatnonzero(cuts == level)
+        for part in np.array_split(ids, max(1, len(ids) * 4**int(level) // (1 << 18))):
+            pieces, owner = corners[part], part
+            for _ in range(int(level)):
+                pieces, owner = _split(pieces), np.repeat(owner, 4)
+            lo = np.floor(pieces.min(axis=1) / cell).astype(np.int64)
+            hi = np.floor(pieces.max(axis=1) / cell).astype(np.int64)
+            cells = (lo[:, None, :] + offsets[None]).reshape(-1, 3)
+            f = np.repeat(owner, 8)
+            tri = np.repeat(pieces, 8, axis=0)
+            keep = np.all(cells <= np.repeat(hi, 8, axis=0), axis=1)
+            centre = (cells + 0.5) * cell
+            keep &= point_triangle_distance(centre, tri[:, 0], tri[:, 1], tri[:, 2]) <= 0.5 * math.sqrt(3) * cell
+            face_ids.append(f[keep])
+            cell_list.append(cells[keep])
+    pairs = np.unique(np.column_stack([np.concatenate(face_ids), np.concatenate(cell_list)]), axis=0)
+    return pairs[:, 0], pairs[:, 1:]
+
+
+def triangle_grid(x: np.ndarray, faces: np.ndarray, cell: float) -> dict:
+    """The hashed grid of the triangles: ``bucket_start`` (B + 1,), and per entry, sorted by
+    bucket, ``entry_face`` and ``entry_cell`` (to skip other cells of the same bucket)."""
+    face, cells = triangle_cells(x, faces, cell)
+    n_buckets = 1 << max(10, int(math.ceil(math.log2(max(2 * len(face), 2)))))
+    bucket = hash_cells(cells, n_buckets)
+    order = np.lexsort((face, bucket))
+    return {"n_buckets": n_buckets, "cell": cell,
+            "bucket_start": np.searchsorted(bucket[order], np.arange(n_buckets + 1)),
+            "entry_face": face[order], "entry_cell": cells[order]}
+
+
+def _cell_keys(cells: np.ndarray) -> np.ndarray:
+    c = cells.astype(np.int64) + (1 << 20)
+    return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
+
+
+def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
+    """Distance [m] from each point (P, 3) to the mesh, exact up to ``cell`` [m] (farther
+    points get ``inf``): the faces are found through the cells of ``triangle_cells``."""
+    face, cells = triangle_cells(x, faces, cell)
+    keys = _cell_keys(cells)
+    order = np.argsort(keys, kind="stable")
+    keys, face = keys[order], face[order]
+    home = np.floor(points / cell).astype(np.int64)
+    offsets = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
+    best = np.full(len(points), np.inf)
+    for o in offsets:
+        q = _cell_keys(home + o)
+        lo, hi = np.searchsorted(keys, q, "left"), np.searchsorted(keys, q, "right")
+        counts = hi - lo
+        point = np.repeat(np.arange(len(points)), counts)
+        entry = np.repeat(lo - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+        if len(point):
+            f = faces[face[entry]]
+            d = point_triangle_distance(points[point], x[f[:, 0]], x[f[:, 1]], x[f[:, 2]])
+            np.minimum.at(best, point, np.where(d <= cell, d, np.inf))
+    return best
