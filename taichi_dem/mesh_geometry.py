@@ -3,8 +3,8 @@
 ``MeshGeometry`` holds one :class:`~taichi_dem.mesh_wall.MeshWall` in its own
 frame (:mod:`taichi_dem.mesh_topology`), static for the whole run; ``MeshSet``
 holds every mesh of a simulation and their motion: the rotation centre, axis
-and speed, and the angle at the start of the current launch (a step ``s``
-steps into a launch sees the angle ``angle_start + omega dt s``). A grain's
+and speed, and the angle and step of the last speed change (a step ``k``
+steps after it sees the angle ``turn_angle + omega dt k``). A grain's
 centre is turned into a mesh's frame, tested against the features there, and
 the contact normal turned back.
 """
@@ -56,12 +56,17 @@ class MeshGeometry:
             "bucket_start": (g.scalar(ti.i32, (self.n_buckets + 1,)), grid["bucket_start"]),
             "entry_face": (g.scalar(ti.i32, (len(grid["entry_face"]),)), grid["entry_face"]),
             "entry_cell": (g.vector(ti.i32, (len(grid["entry_face"]),)), grid["entry_cell"]),
+            "large_face": (g.scalar(ti.i32, (len(grid["large"]),)), grid["large"]),
         }
+        self.n_large = len(grid["large"])
         g.finalize()
         for name, (field, values) in arrays.items():
             setattr(self, name, field)
             kind = dtype if field.dtype in (ti.f32, ti.f64) else np.int32
-            field.from_numpy(np.ascontiguousarray(values, dtype=kind))
+            values = np.ascontiguousarray(values, dtype=kind)
+            if len(values) == 0:                 # an empty list is a field of one unused entry
+                values = np.zeros((1,) + values.shape[1:], dtype=kind)
+            field.from_numpy(values)
         self.grid_entries = len(grid["entry_face"])
 
     def destroy(self):
@@ -138,6 +143,26 @@ class MeshGeometry:
         return d
 
     @ti.func
+    def feature_normal(self, feature, c):
+        """Unit direction from the feature's closest point to ``c`` (whether or not that point
+        is a local minimum): where a contact with the feature pushed last."""
+        n = ti.Vector([0, 0, 1], dt=self.real)
+        if feature < self.n_faces:
+            n = self.face_normal[feature] * (1 if self.face_height(feature, c) >= 0 else -1)
+        else:
+            p = c * 0
+            if feature < self.n_faces + self.n_edges:
+                e = feature - self.n_faces
+                t = ti.min(ti.max(self.along(e, c) / self.edge_len2[e], 0.0), 1.0)
+                p = self.x[self.edge_a[e]] + t * self.edge_dir[e]
+            else:
+                p = self.x[feature - self.n_faces - self.n_edges]
+            r = c - p
+            if r.norm_sqr() > 0:
+                n = r.normalized()
+        return n
+
+    @ti.func
     def feature_contact(self, feature, c, radius):
         """``(delta, n)``: the overlap [m] of a grain (centre ``c`` in the mesh's frame) with
         the feature where its closest point is a local minimum of the distance to the
@@ -191,6 +216,7 @@ class MeshSet:
         self.meshes = [MeshGeometry(w, cell, real) for w in self.walls]
         self.rows = tuple(rows)              # each mesh's row of the coefficient table
         self.n = len(self.meshes)
+        self.real = real
         self._dtype = np.float32 if real == ti.f32 else np.float64
         self._group = None
         self.motion = None
@@ -198,18 +224,19 @@ class MeshSet:
             vec = ti.types.vector(3, real)
             self._group = FieldGroup()
             self.motion = self._group.struct({"center": vec, "axis": vec, "omega": real,
-                                              "angle_start": real}, (self.n,))
+                                              "turn_angle": real, "since_turn": ti.i32}, (self.n,))
             self._group.finalize()
 
-    def load(self, origin, speeds, angles):
-        """Write the motion: centres relative to ``origin``, speeds [rad/s] and the angles
-        [rad] at the start of the next launch."""
+    def load(self, origin, speeds, turns, step: int):
+        """Write the motion: centres relative to ``origin``, speeds [rad/s], and per mesh
+        the (angle [rad], step) of its last speed change, the next launch starting at ``step``."""
         if self.n:
             self.motion.from_numpy({
                 "center": (np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype),
                 "axis": np.array([w.axis for w in self.walls], dtype=self._dtype),
                 "omega": np.array(speeds, dtype=self._dtype),
-                "angle_start": np.mod(np.array(angles, dtype=np.float64), 2 * np.pi).astype(self._dtype)})
+                "turn_angle": np.array([a for a, _ in turns], dtype=self._dtype),
+                "since_turn": np.array([step - since for _, since in turns], dtype=np.int32)})
 
     def destroy(self):
         for m in self.meshes:
@@ -219,8 +246,11 @@ class MeshSet:
 
     @ti.func
     def turn(self, w: ti.template(), step, dt):
-        """``(cos, sin)`` of mesh ``w``'s angle ``step`` steps into the launch."""
-        t = self.motion[w].angle_start + self.motion[w].omega * dt * step
+        """``(cos, sin)`` of mesh ``w``'s angle ``step`` steps into the launch: counted from its
+        last speed change, so the same step gets the same bits however the run was cut into
+        launches (resumed, re-sorted)."""
+        m = self.motion[w]
+        t = m.turn_angle + m.omega * dt * ti.cast(m.since_turn + step, self.real)
         return ti.cos(t), ti.sin(t)
 
     @ti.func

@@ -115,16 +115,33 @@ def triangle_cells(x: np.ndarray, faces: np.ndarray, cell: float) -> tuple:
     return pairs[:, 0], pairs[:, 1:]
 
 
+#: A face that would cross more grid cells than this is not put in the grid: every grain
+#: tests it at each rebuild instead (a few such faces cost less than their cells' memory).
+LARGE_FACE_CELLS = 4096
+
+
+def large_faces(x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
+    """The faces whose area covers more than ``LARGE_FACE_CELLS`` cells of side ``cell``."""
+    corners = x[faces]
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    return area > LARGE_FACE_CELLS * cell * cell
+
+
 def triangle_grid(x: np.ndarray, faces: np.ndarray, cell: float) -> dict:
     """The hashed grid of the triangles: ``bucket_start`` (B + 1,), and per entry, sorted by
-    bucket, ``entry_face`` and ``entry_cell`` (to skip other cells of the same bucket)."""
-    face, cells = triangle_cells(x, faces, cell)
+    bucket, ``entry_face`` and ``entry_cell`` (to skip other cells of the same bucket);
+    ``large``: the faces left out of the grid (:func:`large_faces`), tested by every grain."""
+    large = large_faces(x, faces, cell)
+    small = np.flatnonzero(~large)
+    face, cells = triangle_cells(x, faces[small], cell) if len(small) else (np.zeros(0, np.int64),
+                                                                            np.zeros((0, 3), np.int64))
+    face = small[face] if len(small) else face
     n_buckets = 1 << max(10, int(math.ceil(math.log2(max(2 * len(face), 2)))))
     bucket = hash_cells(cells, n_buckets)
     order = np.lexsort((face, bucket))
     return {"n_buckets": n_buckets, "cell": cell,
             "bucket_start": np.searchsorted(bucket[order], np.arange(n_buckets + 1)),
-            "entry_face": face[order], "entry_cell": cells[order]}
+            "entry_face": face[order], "entry_cell": cells[order], "large": np.flatnonzero(large)}
 
 
 def _cell_keys(cells: np.ndarray) -> np.ndarray:
@@ -135,13 +152,22 @@ def _cell_keys(cells: np.ndarray) -> np.ndarray:
 def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
     """Distance [m] from each point (P, 3) to the mesh, exact up to ``cell`` [m] (farther
     points get ``inf``): the faces are found through the cells of ``triangle_cells``."""
-    face, cells = triangle_cells(x, faces, cell)
+    large = large_faces(x, faces, cell)
+    best = np.full(len(points), np.inf)
+    for f in np.flatnonzero(large):
+        corner = [np.broadcast_to(x[faces[f, k]], points.shape) for k in range(3)]
+        best = np.minimum(best, point_triangle_distance(points, *corner))
+    small = np.flatnonzero(~large)
+    if not len(small):
+        return np.where(best <= cell, best, np.inf)
+    face, cells = triangle_cells(x, faces[small], cell)
+    face = small[face]
     keys = _cell_keys(cells)
     order = np.argsort(keys, kind="stable")
     keys, face = keys[order], face[order]
     home = np.floor(points / cell).astype(np.int64)
     offsets = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
-    best = np.full(len(points), np.inf)
+    best = np.where(best <= cell, best, np.inf)
     for o in offsets:
         q = _cell_keys(home + o)
         lo, hi = np.searchsorted(keys, q, "left"), np.searchsorted(keys, q, "right")

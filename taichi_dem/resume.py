@@ -46,6 +46,10 @@ def state_dict(sim) -> dict:
             arrays[f"pool_{name}"] = getattr(pool, name).to_numpy()
         if getattr(sim._wall_set, name) is not None:
             arrays[f"wall_{name}"] = getattr(sim._wall_set, name).to_numpy()
+    for w, (count, feature, history) in enumerate(sim.contacts.mesh_list_arrays()):
+        arrays[f"mesh{w}_count"] = count
+        arrays[f"mesh{w}_feature"] = feature
+        arrays |= {f"mesh{w}_{h}": v for h, v in history.items()}
     return {"config": config, "arrays": arrays}
 
 
@@ -76,11 +80,17 @@ def from_state_dict(state: dict):
         getattr(sim.state, name).from_numpy(fields[name])
     sim.periodic.load()          # on Vulkan the host writes above have overwritten the tree's
     sim._reset_flags()           # other fields: write the box and the flags again
-    sim._restore_contacts(data["pool_count"], data["pool_partner"],
-                          {h: data[f"pool_{h}"] for h in ContactPool.HISTORIES if f"pool_{h}" in data},
-                          {h: data[f"wall_{h}"] for h in ContactPool.HISTORIES if f"wall_{h}" in data})
+    # the step count and the turns first: the mesh lists are rebuilt where the meshes are now
     sim.steps = cfg["steps"]
-    sim.rebuilds = cfg["rebuilds"]
     turns = cfg.get("drum_turn") or {k: (v, cfg["steps"]) for k, v in cfg["drum_angle"].items()}
     sim.drums.turns = {int(k): (float(a), int(s)) for k, (a, s) in turns.items()}
+    meshes = []
+    for w in range(sim._meshes.n):
+        meshes.append((data[f"mesh{w}_count"], data[f"mesh{w}_feature"],
+                       {h: data[f"mesh{w}_{h}"] for h in ContactPool.HISTORIES if f"mesh{w}_{h}" in data}))
+    sim._restore_contacts(data["pool_count"], data["pool_partner"],
+                          {h: data[f"pool_{h}"] for h in ContactPool.HISTORIES if f"pool_{h}" in data},
+                          {h: data[f"wall_{h}"] for h in ContactPool.HISTORIES if f"wall_{h}" in data},
+                          meshes)
+    sim.rebuilds = cfg["rebuilds"]
     return sim

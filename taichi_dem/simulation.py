@@ -271,7 +271,7 @@ class Simulation:
         """The mesh walls' speeds, and their angles now (where the next launch starts)."""
         if self._meshes.n:
             self._meshes.load(self.origin, [self.drums.speeds[k] for k in self._mesh_walls],
-                              [self.drums.angle(k, self.steps, self.dt) for k in self._mesh_walls])
+                              [self.drums.turns[k] for k in self._mesh_walls], self.steps)
 
     def _write_coefficients(self):
         self._coefs.write(self.material, self.dt, self.skin, self.effects.gravity)
@@ -290,13 +290,15 @@ class Simulation:
     def rebuilds(self, value: int):
         self.contacts.rebuilds = value
 
-    def _restore_contacts(self, count_, partner, history: dict, wall_history: dict):
+    def _restore_contacts(self, count_, partner, history: dict, wall_history: dict, mesh_lists=()):
         """Saved contact lists and wall histories back in place, the lists rebuilt from the
         current positions carrying their history (``history`` / ``wall_history``: arrays by
-        name, ``xi_t``, ``theta_r``, ``theta_tw``)."""
+        name, ``xi_t``, ``theta_r``, ``theta_tw``; ``mesh_lists``: per mesh wall,
+        ``(count, feature, history)``)."""
         for name, values in wall_history.items():
             getattr(self._wall_set, name).from_numpy(values)
-        self.contacts.restore(count_, partner, history)
+        self._write_mesh_motion()
+        self.contacts.restore(count_, partner, history, mesh_lists)
 
     def _sort(self):
         """Put the grains back in cell order now (``step`` does it every ``sort_every`` steps)."""

@@ -106,6 +106,16 @@ class MeshContactList:
         return found
 
     @ti.func
+    def add_face(self, i, found, f, c, reach, mesh: ti.template()):
+        """Grain i's list with face ``f``'s features within ``reach`` of ``c`` added."""
+        if mesh.face_distance(f, c) < reach:
+            for m in range(N_FEATURES_PER_FACE):
+                feature = mesh.feature_of_face(f, m)
+                if mesh.feature_distance(feature, c) < reach:
+                    found = self.add(i, found, feature)
+        return found
+
+    @ti.func
     def build_row(self, i, c, reach, mesh: ti.template(), old: ti.template(), save_old: ti.template()):
         """Grain i's list from its centre ``c`` in the mesh's frame and ``reach = R_i + skin``."""
         if ti.static(save_old):
@@ -113,18 +123,17 @@ class MeshContactList:
         self.at_build[i] = c
         home = mesh.cell_of(c)
         found = 0
-        for o in range(27):
-            nc = home + ti.Vector([o % 3 - 1, (o // 3) % 3 - 1, o // 9 - 1])
-            b = mesh.hash(nc)
-            for q in range(mesh.bucket_start[b], mesh.bucket_start[b + 1]):
-                cq = mesh.entry_cell[q]
-                if cq[0] == nc[0] and cq[1] == nc[1] and cq[2] == nc[2]:
-                    f = mesh.entry_face[q]
-                    if mesh.face_distance(f, c) < reach:
-                        for m in range(N_FEATURES_PER_FACE):
-                            feature = mesh.feature_of_face(f, m)
-                            if mesh.feature_distance(feature, c) < reach:
-                                found = self.add(i, found, feature)
+        # the faces in the 27 cells around the grain's, then the faces too large for the grid
+        for o in range(27 + ti.static(mesh.n_large)):
+            if o < 27:
+                nc = home + ti.Vector([o % 3 - 1, (o // 3) % 3 - 1, o // 9 - 1])
+                b = mesh.hash(nc)
+                for q in range(mesh.bucket_start[b], mesh.bucket_start[b + 1]):
+                    cq = mesh.entry_cell[q]
+                    if cq[0] == nc[0] and cq[1] == nc[1] and cq[2] == nc[2]:
+                        found = self.add_face(i, found, mesh.entry_face[q], c, reach, mesh)
+            else:
+                found = self.add_face(i, found, mesh.large_face[o - 27], c, reach, mesh)
         ti.atomic_max(self.max_needed[None], found)
         kept = ti.min(found, self.capacity)
         self.count[i] = kept

@@ -85,37 +85,66 @@ class NeighbourList:
         if grew:
             self.mesh_lists = MeshLists(items)
 
-    def restore(self, count: np.ndarray, partner: np.ndarray, history: dict):
+    def restore(self, count: np.ndarray, partner: np.ndarray, history: dict, mesh_lists=()):
         """Rebuild from the current positions, carrying the history of the lists given:
-        ``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...) arrays."""
+        ``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...) arrays;
+        ``mesh_lists``: per mesh wall, ``(count, feature, history)`` alike."""
+        items = list(self.mesh_lists.items)
+        for w, (m_count, feature, m_history) in enumerate(mesh_lists):
+            if feature.shape[1] > items[w].capacity:
+                bigger = MeshContactList(self.state.n, feature.shape[1], self.state.real, self.effects)
+                items[w].destroy()
+                items[w] = bigger
+            _put_old(items[w], m_count, feature, m_history, "old_feature")
+        if mesh_lists:
+            self.mesh_lists = MeshLists(items)
         pool = self.pool
         k = partner.shape[1]
         if k > pool.capacity:
             bigger = ContactPool(self.state.n, k, self.state.real, self.effects)
             pool.destroy()
             self.pool = pool = bigger
-        if pool.has_history:
-            def padded(a):
-                out = np.zeros((a.shape[0], pool.capacity) + a.shape[2:], dtype=a.dtype)
-                out[:, :k] = a
-                return out
-            pool.old_count.from_numpy(count)
-            pool.old_partner.from_numpy(padded(partner))
-            for name, values in history.items():
-                getattr(pool, f"old_{name}").from_numpy(padded(values))
+        _put_old(pool, count, partner, history, "old_partner")
         self.rebuild(save_old=False)
 
     def lists(self) -> tuple:
         """``(count, partner, history)`` of the pool, as numpy arrays."""
-        pool = self.pool
-        history = {h: getattr(pool, h).to_numpy() for h in ContactPool.HISTORIES if getattr(pool, h) is not None}
-        return pool.count.to_numpy(), pool.partner.to_numpy(), history
+        return _read(self.pool, "partner")
+
+    def mesh_list_arrays(self) -> list:
+        """Per mesh wall, ``(count, feature, history)`` of its contact list, as numpy arrays."""
+        return [_read(lst, "feature") for lst in self.mesh_lists.items]
 
     def renumbered(self, perm: np.ndarray):
         """Rebuild after the grains were renumbered by ``perm`` (new index k held old
         ``perm[k]``; see :func:`taichi_dem.reorder.permute_pairs`), histories carried."""
         count, partner, history = permute_pairs(*self.lists(), perm)
-        self.restore(count, partner, history)
+        meshes = [(c[perm], f[perm], {h: v[perm] for h, v in hist.items()})
+                  for c, f, hist in self.mesh_list_arrays()]
+        self.restore(count, partner, history, meshes)
+
+
+def _read(holder, name: str) -> tuple:
+    history = {h: getattr(holder, h).to_numpy() for h in ContactPool.HISTORIES
+               if getattr(holder, h) is not None}
+    return holder.count.to_numpy(), getattr(holder, name).to_numpy(), history
+
+
+def _put_old(holder, count, slots, history, name: str):
+    """Saved lists into the "previous build" buffers of a pool or mesh list (padded to its
+    capacity), for the next rebuild to carry their history."""
+    if not holder.has_history:
+        return
+    k = slots.shape[1]
+
+    def padded(a):
+        out = np.zeros((a.shape[0], holder.capacity) + a.shape[2:], dtype=a.dtype)
+        out[:, :k] = a
+        return out
+    holder.old_count.from_numpy(count)
+    getattr(holder, name).from_numpy(padded(slots))
+    for h, values in history.items():
+        getattr(holder, f"old_{h}").from_numpy(padded(values))
 
 
 @ti.kernel

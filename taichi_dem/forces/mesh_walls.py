@@ -25,6 +25,8 @@ def mesh_loads(i, step, state: ti.template(), meshes: ti.template(), lists: ti.t
         centre = meshes.to_mesh(w, r_i, cos_t, sin_t)
         omega = meshes.motion[w].omega
         axis = meshes.motion[w].axis
+        if ti.static(lst.has_history):
+            hand_over_histories(i, centre, radius_i, mesh, lst)
         for k in range(lst.count[i]):
             delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
             n = meshes.to_world(w, n_mesh, cos_t, sin_t)
@@ -33,6 +35,43 @@ def mesh_loads(i, step, state: ti.template(), meshes: ti.template(), lists: ti.t
             force += f
             torque += t
     return force, torque
+
+
+@ti.func
+def _held(lst: ti.template(), i, k):
+    """True when slot (i, k) holds a history (it touched at the last step)."""
+    held = False
+    for name in ti.static(lst.kept):
+        value = ti.static(getattr(lst, name))[i, k]
+        if ti.static(name == "theta_tw"):
+            held = held or value != 0
+        else:
+            held = held or value.norm_sqr() > 0
+    return held
+
+
+@ti.func
+def hand_over_histories(i, centre, radius, mesh: ti.template(), lst: ti.template()):
+    """A contact that ends while the grain still touches the mesh through a feature whose
+    normal is within 45 degrees of it hands its springs over to that contact (added to its
+    own): the grain rolling or resting across from one face to the next keeps its friction
+    and rolling springs, as on one smooth surface, instead of slipping until new ones build."""
+    for k in range(lst.count[i]):
+        delta, _ = mesh.feature_contact(lst.feature[i, k], centre, radius)
+        if delta <= 0 and _held(lst, i, k):
+            n_end = mesh.feature_normal(lst.feature[i, k], centre)
+            best = -1
+            best_cos = ti.cast(0.7071, lst.real)
+            for j in range(lst.count[i]):
+                d_j, n_j = mesh.feature_contact(lst.feature[i, j], centre, radius)
+                if j != k and d_j > 0 and n_j.dot(n_end) > best_cos:
+                    best = j
+                    best_cos = n_j.dot(n_end)
+            if best >= 0:
+                for name in ti.static(lst.kept):
+                    field = ti.static(getattr(lst, name))
+                    field[i, best] += field[i, k]
+                    field[i, k] *= 0
 
 
 @ti.func

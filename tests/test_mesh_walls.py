@@ -1,0 +1,221 @@
+"""Mesh walls against the analytic walls and closed forms: one contact per local minimum
+of the distance to the surface, whatever the triangles."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import taichi_dem as td
+from taichi_dem.mesh_shapes import cylinder
+
+G = 9.81
+L = 0.01        # half side of the test squares [m]
+
+
+def square(half=L, n=1):
+    """The square [-half, half]^2 at z = 0 as 2 n^2 triangles (diagonals from (-,-) to (+,+))."""
+    s = np.linspace(-half, half, n + 1)
+    xx, yy = np.meshgrid(s, s, indexing="ij")
+    vertices = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(xx.size)])
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    faces = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    return vertices, faces
+
+
+def one_grain(wall, position, velocity=(0, 0, 0), spin=(0, 0, 0), fx=None, mat=None, **kw):
+    mat = mat or td.Material()
+    sim = td.Simulation(mat, fx or td.Effects(), dt=td.dt_fraction(mat, 50), **kw)
+    sim.add_wall(wall)
+    sim.add_particles([position], velocity=[velocity], angular_velocity=[spin])
+    return sim
+
+
+def trajectory(sim, samples, every):
+    out = []
+    for _ in range(samples):
+        sim.step(every)
+        s = sim.snapshot()
+        out.append(np.concatenate([s["position"][0], s["velocity"][0], s["angular_velocity"][0]]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("n", [1, 8])
+def test_oblique_bounce_on_mesh_square_equals_plane(n):
+    """A spinning grain hitting a flat mesh at an angle (normal, tangential and rolling laws all
+    at work) follows the grain on the PlaneWall to round-off, with triangles of 2 cm
+    (n = 1) or 2.5 mm (n = 8, so it crosses edges and vertices during the contact)."""
+    start = dict(position=(0.0013, -0.0007, 0.00105), velocity=(0.3, 0.2, -0.4), spin=(40.0, -30.0, 20.0))
+    mesh = trajectory(one_grain(td.MeshWall(*square(n=n)), **start), 60, 20)
+    plane = trajectory(one_grain(td.PlaneWall(), **start), 60, 20)
+    assert mesh[:, 2].min() < 0.001                      # it did touch, and bounced off
+    assert mesh[-1, 5] > 0
+    scale = np.abs(plane).max(axis=0)
+    assert np.all(np.abs(mesh - plane) <= 1e-12 * scale + 1e-300)
+
+
+@pytest.mark.parametrize("spin", [False, True])
+def test_normal_force_stays_mg_across_shared_edges(spin):
+    """A grain resting at the overlap m g / k_n slides (or rolls) across the diagonal edge of a
+    two-triangle square: the edge is one contact, so the normal force stays m g (within 1e-9)
+    on both faces and on the edge, with no double force and no gap."""
+    mat = td.Material()
+    m = mat.mass()
+    delta = m * G / mat.k_n
+    v = np.array([-0.2, 0.2, 0.0])
+    w = np.cross([0, 0, 1], v) / mat.radius if spin else np.zeros(3)   # rolling without slip
+    sim = one_grain(td.MeshWall(*square()), (0.00005, -0.00005, mat.radius - delta), v, w,
+                    fx=td.Effects(gravity=(0, 0, -G)))
+    sides = []
+    for _ in range(400):
+        sim.step(1)
+        s = sim.snapshot()
+        assert s["force"][0, 2] == pytest.approx(m * G, rel=1e-9)
+        sides.append(np.sign(s["position"][0, 1] - s["position"][0, 0]))
+    assert sides[0] < 0 < sides[-1]                      # it crossed the edge
+
+
+def test_concave_corner_pushes_once_from_each_face():
+    """A grain pressed into the corner of an L (floor z = 0 and wall x = 0, two triangles each)
+    feels each face once: the force is (k_n d_x, 0, k_n d_z), no push from the corner edge."""
+    verts = np.array([[0, -L, 0], [L, -L, 0], [L, L, 0], [0, L, 0], [0, -L, L], [0, L, L]], dtype=float)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 5], [0, 5, 4]])
+    mat = td.Material()
+    d_x, d_z = 2e-6, 5e-6
+    fx = td.Effects(tangential=False, rolling=None, gravity=None)
+    sim = one_grain(td.MeshWall(verts, faces), (mat.radius - d_x, 0.0003, mat.radius - d_z), fx=fx, mat=mat)
+    sim.step(1)
+    force = sim.snapshot()["force"][0]
+    np.testing.assert_allclose(force, [mat.k_n * d_x, 0.0, mat.k_n * d_z], rtol=1e-9, atol=1e-15)
+
+
+def _apex():
+    """A steep pyramid whose apex (0, 0, 0) points up +z, its sides 80 degrees from level."""
+    base = 0.01 * np.array([[math.cos(a), math.sin(a), -math.tan(math.radians(80))]
+                            for a in np.linspace(0, 2 * math.pi, 5)[:-1]])
+    verts = np.vstack([[0, 0, 0], base])
+    faces = np.array([[0, 1 + k, 1 + (k + 1) % 4] for k in range(4)])
+    return verts, faces
+
+
+def test_oblique_impact_at_a_vertex_keeps_angular_momentum_and_energy():
+    """Frictionless and undamped, a grain striking a sharp vertex off-centre feels a central
+    force from the vertex: symplectic Euler keeps its angular momentum about the vertex
+    exactly (each kick is along r - vertex), and it leaves at its incoming speed; it is
+    deflected, so the contact was not a plane's."""
+    mat = td.Material(gamma_n=0.0)
+    fx = td.Effects(tangential=False, rolling=None, gravity=None)
+    v0 = np.array([0.0, 0.0, -0.5])
+    r0 = np.array([0.0004, 0.0, 0.0012])
+    sim = one_grain(td.MeshWall(*_apex()), tuple(r0), tuple(v0), fx=fx, mat=mat)
+    m = mat.mass()
+    l0 = m * np.cross(r0, v0)
+    touched = False
+    for _ in range(400):
+        sim.step(5)
+        s = sim.snapshot()
+        r, v = s["position"][0], s["velocity"][0]
+        touched |= np.linalg.norm(r) < mat.radius
+        np.testing.assert_allclose(m * np.cross(r, v), l0, rtol=0, atol=1e-12 * np.abs(l0).max())
+    assert touched and np.linalg.norm(r) > mat.radius
+    assert np.linalg.norm(v) == pytest.approx(0.5, rel=2e-4)
+    assert v[0] > 0.05                                   # deflected away from the axis
+
+
+def test_head_on_vertex_impact_restitution_is_the_wall_closed_form():
+    """Damped, straight down onto the apex: a one-body spring-dashpot (m* = m), so
+    e = exp(-pi zeta / sqrt(1 - zeta^2)) with zeta = gamma_n / (2 sqrt(m k_n))."""
+    mat = td.Material(gamma_n=0.02)
+    fx = td.Effects(tangential=False, rolling=None, gravity=None)
+    sim = one_grain(td.MeshWall(*_apex()), (0.0, 0.0, 0.00102), (0.0, 0.0, -0.5), fx=fx, mat=mat)
+    sim.step(3000)
+    zeta = mat.gamma_n / (2 * math.sqrt(mat.mass() * mat.k_n))
+    e = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
+    assert sim.snapshot()["velocity"][0, 2] == pytest.approx(0.5 * e, rel=2e-3)
+
+
+def test_fine_mesh_grows_the_list_and_a_huge_face_skips_the_grid():
+    """Triangles 1/10 of a grain (a grain lists dozens of features: the list grows past its
+    start capacity) and triangles 10^4 grains wide (left out of the grid, tested directly)
+    both give the plane's bounce."""
+    start = dict(position=(0.0001, 0.0002, 0.00102), velocity=(0.05, 0.0, -0.3))
+    plane = trajectory(one_grain(td.PlaneWall(), **start), 30, 20)
+    fine = one_grain(td.MeshWall(*square(half=0.002, n=20)), **start)
+    got = trajectory(fine, 30, 20)
+    assert fine.contacts.mesh_lists.items[0].capacity > 8
+    huge = one_grain(td.MeshWall(*square(half=10.0)), **start)
+    huge.build()
+    assert huge._meshes.meshes[0].n_large == 2
+    for mesh in (got, trajectory(huge, 30, 20)):
+        np.testing.assert_allclose(mesh, plane, rtol=1e-11, atol=1e-14)
+
+
+def test_rolling_resistance_holds_grain_in_mesh_drum_at_atan_mu_r():
+    """Steady rolling in a turning 256-segment mesh drum, as in the analytic drum
+    (test_walls.py): friction R F_t balances the rolling torque mu_r N R, so the grain sits
+    at tan(theta) = mu_r up the rising side, spinning at omega = Omega R_d / R. The faces
+    passing under it tilt its contact by up to 180/256 degrees either way and kick it at
+    each corner (2 Omega R_d tan(pi/256) = 2 mm/s), so the normal damping is raised (e = 0.3)
+    to keep it from hopping, and the spin, which the kicks raise, is held to 10 %."""
+    mat = dataclasses.replace(td.timestep.settling_material(td.Material(mu_r=0.3), 0.3),
+                              gamma_t=td.Material().gamma_t)
+    omega, r_d = math.pi, 0.025
+    theta = math.atan(mat.mu_r)
+    mesh = td.MeshWall(*cylinder(r_d, 0.01, segments=256, axis=(0, 1, 0)), axis=(0, 1, 0),
+                       angular_velocity=omega)
+    sim = td.Simulation(mat, td.Effects(rolling="sds"), dt=td.dt_fraction(mat, 50))
+    sim.add_wall(mesh)
+    rho = r_d - mat.radius + mat.mass() * G * math.cos(theta) / mat.k_n - 2e-6
+    sim.add_particles([[-rho * math.sin(theta), 0.0, -rho * math.cos(theta)]],
+                      angular_velocity=[[0.0, omega * r_d / mat.radius, 0.0]])
+    angles, spins = [], []
+    for _ in range(100):
+        sim.step(100)
+        p = sim.snapshot()
+        angles.append(math.atan2(-p["position"][0, 0], -p["position"][0, 2]))
+        spins.append(p["angular_velocity"][0, 1])
+    assert np.mean(angles[20:]) == pytest.approx(theta, rel=0.02)
+    assert np.mean(spins[20:]) == pytest.approx(omega * r_d / mat.radius, rel=0.1)
+
+
+def mesh_drum_scene(sort_every=0):
+    """27 grains settling in a turning 48-segment mesh drum (end caps on)."""
+    from helpers import lattice_cluster
+    mat = td.timestep.settling_material(td.Material())
+    sim = td.Simulation(mat, td.Effects(rolling="sds"), dt=td.dt_fraction(mat, 30), sort_every=sort_every)
+    wall = sim.add_wall(td.MeshWall(*cylinder(0.008, 0.008, segments=48, axis=(0, 1, 0)), axis=(0, 1, 0),
+                                    angular_velocity=0.0))
+    pos, vel, spin = lattice_cluster(3, mat.radius, spacing_factor=2.0, speed=0.005, seed=9)
+    sim.add_particles(pos + [0, 0, -0.0044], velocity=vel, angular_velocity=spin)
+    return sim, wall
+
+
+def test_mesh_drum_resumes_bit_for_bit_and_ignores_the_grains_order(tmp_path):
+    """A checkpoint of a turning mesh drum (its angle, the grain-mesh lists and their
+    histories) continues as the uninterrupted run, to the bit; a run whose grains are
+    re-sorted in memory every 300 steps follows it to the rounding of the loads' sums in
+    another order (a lost history would move a grain by far more)."""
+    a, wall = mesh_drum_scene()
+    a.step(3000)
+    a.set_drum_speed(wall, 6.0)
+    a.step(1000)
+    path = str(tmp_path / "mesh.npz")
+    a.save(path)
+    a.step(1500)
+    b = td.Simulation.load(path)
+    b.step(1500)
+    c, wall_c = mesh_drum_scene(sort_every=300)
+    c.step(3000)
+    c.set_drum_speed(wall_c, 6.0)
+    c.step(2500)
+    assert a.drum_angle(wall) == b.drum_angle(wall) == pytest.approx(6.0 * 2500 * a.dt)
+    held = a.contacts.mesh_lists.items[0]
+    assert held.xi_t.to_numpy().any()                  # the grains lean on the mesh with friction
+    for key in ("position", "velocity", "angular_velocity", "angle"):
+        np.testing.assert_array_equal(a.snapshot()[key], b.snapshot()[key])
+    assert not np.array_equal(c._ids, np.arange(27))
+    np.testing.assert_allclose(c.snapshot()["position"], a.snapshot()["position"], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(c.snapshot()["angular_velocity"], a.snapshot()["angular_velocity"],
+                               rtol=0, atol=1e-8)
+    assert np.abs(a.snapshot()["velocity"]).max() > 1e-3   # the drum is turning them
