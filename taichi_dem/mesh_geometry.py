@@ -8,6 +8,8 @@ steps after it sees the angle ``turn_angle + omega dt k``). A grain's
 centre is turned into a mesh's frame, tested against the features there, and
 the contact normal turned back.
 """
+import math
+
 import numpy as np
 import taichi as ti
 
@@ -15,6 +17,39 @@ from .fields import FieldGroup
 from .mesh_topology import topology, triangle_grid
 
 N_FEATURES_PER_FACE = 7          # a face, its 3 edges, its 3 corners
+
+
+# pi/2 in two parts (Cody-Waite): k * PIO2_HI is exact for |k| < 2^20
+PIO2_HI = 1.5707963267341256
+PIO2_LO = 6.077100506506192e-11
+# Taylor coefficients of cos and sin in r^2, to r^16 and r^17: error < 1e-17 for |r| <= pi/4
+COS_TERMS = tuple((-1) ** k / math.factorial(2 * k) for k in range(9))
+SIN_TERMS = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(9))
+
+
+@ti.func
+def cos_sin(t, real: ti.template()):
+    """``(cos t, sin t)`` in precision ``real``, by range reduction to [-pi/4, pi/4] and Taylor
+    series: the same arithmetic on every backend (SPIR-V, for Vulkan, has no f64 cos or
+    sin, and the GPU path must follow the CPU's to the bit)."""
+    k = ti.round(t / real(PIO2_HI + PIO2_LO))
+    r = (t - k * real(PIO2_HI)) - k * real(PIO2_LO)
+    r2 = r * r
+    c = real(COS_TERMS[8])
+    s = real(SIN_TERMS[8])
+    for m in ti.static(range(7, -1, -1)):            # Horner
+        c = c * r2 + real(COS_TERMS[m])
+        s = s * r2 + real(SIN_TERMS[m])
+    s *= r
+    q = ti.cast(k, ti.i32) & 3                        # t = r + q pi/2 (mod 2 pi)
+    cos_t, sin_t = c, s
+    if q == 1:
+        cos_t, sin_t = -s, c
+    elif q == 2:
+        cos_t, sin_t = -c, -s
+    elif q == 3:
+        cos_t, sin_t = s, -c
+    return cos_t, sin_t
 
 
 @ti.func
@@ -38,28 +73,30 @@ class MeshGeometry:
         self.n_buckets = grid["n_buckets"]
         self.cell = cell
         dtype = np.float32 if real == ti.f32 else np.float64
-        g = self._group = FieldGroup()
+        # one tree per array: on Vulkan, writing one field from the host has overwritten part
+        # of another field of its tree (a vertex was found off by 6e-9 m)
+        self._groups = []
+        vector, scalar = self._own(FieldGroup.vector), self._own(FieldGroup.scalar)
         arrays = {
-            "x": (g.vector(real, (len(x),)), x),                                      # [m]
-            "face_vertex": (g.vector(ti.i32, (self.n_faces,)), wall.faces),
-            "face_normal": (g.vector(real, (self.n_faces,)), top["face_normal"]),
-            "face_edge": (g.vector(ti.i32, (self.n_faces,)), top["face_edge"]),
-            "face_inward": (g.vector(real, (self.n_faces, 3)), top["face_inward"]),   # [m]
-            "edge_a": (g.scalar(ti.i32, (self.n_edges,)), top["edge_a"]),
-            "edge_b": (g.scalar(ti.i32, (self.n_edges,)), top["edge_b"]),
-            "edge_dir": (g.vector(real, (self.n_edges,)), top["edge_dir"]),           # [m]
-            "edge_len2": (g.scalar(real, (self.n_edges,)), top["edge_len2"]),         # [m^2]
-            "edge_face_start": (g.scalar(ti.i32, (self.n_edges + 1,)), top["edge_face_start"]),
-            "edge_face_slot": (g.scalar(ti.i32, (len(top["edge_face_slot"]),)), top["edge_face_slot"]),
-            "vertex_edge_start": (g.scalar(ti.i32, (len(x) + 1,)), top["vertex_edge_start"]),
-            "vertex_edge": (g.scalar(ti.i32, (len(top["vertex_edge"]),)), top["vertex_edge"]),
-            "bucket_start": (g.scalar(ti.i32, (self.n_buckets + 1,)), grid["bucket_start"]),
-            "entry_face": (g.scalar(ti.i32, (len(grid["entry_face"]),)), grid["entry_face"]),
-            "entry_cell": (g.vector(ti.i32, (len(grid["entry_face"]),)), grid["entry_cell"]),
-            "large_face": (g.scalar(ti.i32, (len(grid["large"]),)), grid["large"]),
+            "x": (vector(real, (len(x),)), x),                                      # [m]
+            "face_vertex": (vector(ti.i32, (self.n_faces,)), wall.faces),
+            "face_normal": (vector(real, (self.n_faces,)), top["face_normal"]),
+            "face_edge": (vector(ti.i32, (self.n_faces,)), top["face_edge"]),
+            "face_inward": (vector(real, (self.n_faces, 3)), top["face_inward"]),   # [m]
+            "edge_a": (scalar(ti.i32, (self.n_edges,)), top["edge_a"]),
+            "edge_b": (scalar(ti.i32, (self.n_edges,)), top["edge_b"]),
+            "edge_dir": (vector(real, (self.n_edges,)), top["edge_dir"]),           # [m]
+            "edge_len2": (scalar(real, (self.n_edges,)), top["edge_len2"]),         # [m^2]
+            "edge_face_start": (scalar(ti.i32, (self.n_edges + 1,)), top["edge_face_start"]),
+            "edge_face_slot": (scalar(ti.i32, (len(top["edge_face_slot"]),)), top["edge_face_slot"]),
+            "vertex_edge_start": (scalar(ti.i32, (len(x) + 1,)), top["vertex_edge_start"]),
+            "vertex_edge": (scalar(ti.i32, (len(top["vertex_edge"]),)), top["vertex_edge"]),
+            "bucket_start": (scalar(ti.i32, (self.n_buckets + 1,)), grid["bucket_start"]),
+            "entry_face": (scalar(ti.i32, (len(grid["entry_face"]),)), grid["entry_face"]),
+            "entry_cell": (vector(ti.i32, (len(grid["entry_face"]),)), grid["entry_cell"]),
+            "large_face": (scalar(ti.i32, (len(grid["large"]),)), grid["large"]),
         }
         self.n_large = len(grid["large"])
-        g.finalize()
         for name, (field, values) in arrays.items():
             setattr(self, name, field)
             kind = dtype if field.dtype in (ti.f32, ti.f64) else np.int32
@@ -69,8 +106,19 @@ class MeshGeometry:
             field.from_numpy(values)
         self.grid_entries = len(grid["entry_face"])
 
+    def _own(self, declare):
+        """``declare`` (``FieldGroup.vector`` or ``.scalar``) making each field in a tree of its own."""
+        def make(*args):
+            group = FieldGroup()
+            field = declare(group, *args)
+            group.finalize()
+            self._groups.append(group)
+            return field
+        return make
+
     def destroy(self):
-        self._group.destroy()
+        for group in self._groups:
+            group.destroy()
 
     # ------------------------------------------------------------ the grid
     @ti.func
@@ -158,8 +206,9 @@ class MeshGeometry:
             else:
                 p = self.x[feature - self.n_faces - self.n_edges]
             r = c - p
-            if r.norm_sqr() > 0:
-                n = r.normalized()
+            dist = r.norm()
+            if dist > 0:
+                n = r / dist
         return n
 
     @ti.func
@@ -209,7 +258,8 @@ class MeshGeometry:
 
 @ti.data_oriented
 class MeshSet:
-    """Every mesh wall of a simulation and their motion (a struct per mesh, own tree)."""
+    """Every mesh wall of a simulation and their motion (per mesh: centre, axis, speed,
+    and the angle and step count of its last speed change)."""
 
     def __init__(self, walls, cell: float, real, rows):
         self.walls = [w for w in walls]
@@ -218,47 +268,52 @@ class MeshSet:
         self.n = len(self.meshes)
         self.real = real
         self._dtype = np.float32 if real == ti.f32 else np.float64
-        self._group = None
-        self.motion = None
+        self._groups = []
         if self.n:
-            vec = ti.types.vector(3, real)
-            self._group = FieldGroup()
-            self.motion = self._group.struct({"center": vec, "axis": vec, "omega": real,
-                                              "turn_angle": real, "since_turn": ti.i32}, (self.n,))
-            self._group.finalize()
+            # one tree per field, and no struct: on Vulkan a host write to a struct with an i32
+            # member rounded its f64 members to f32
+            def own(declare, dtype):
+                group = FieldGroup()
+                field = declare(group, dtype, (self.n,))
+                group.finalize()
+                self._groups.append(group)
+                return field
+            self.center = own(FieldGroup.vector, real)        # rotation centre, rel. to the origin [m]
+            self.axis = own(FieldGroup.vector, real)          # unit axis
+            self.omega = own(FieldGroup.scalar, real)         # angular velocity [rad/s]
+            self.turn_angle = own(FieldGroup.scalar, real)    # angle at the last speed change [rad]
+            self.since_turn = own(FieldGroup.scalar, ti.i32)  # steps from then to the launch start
 
     def load(self, origin, speeds, turns, step: int):
         """Write the motion: centres relative to ``origin``, speeds [rad/s], and per mesh
         the (angle [rad], step) of its last speed change, the next launch starting at ``step``."""
         if self.n:
-            self.motion.from_numpy({
-                "center": (np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype),
-                "axis": np.array([w.axis for w in self.walls], dtype=self._dtype),
-                "omega": np.array(speeds, dtype=self._dtype),
-                "turn_angle": np.array([a for a, _ in turns], dtype=self._dtype),
-                "since_turn": np.array([step - since for _, since in turns], dtype=np.int32)})
+            self.center.from_numpy((np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype))
+            self.axis.from_numpy(np.array([w.axis for w in self.walls], dtype=self._dtype))
+            self.omega.from_numpy(np.array(speeds, dtype=self._dtype))
+            self.turn_angle.from_numpy(np.array([a for a, _ in turns], dtype=self._dtype))
+            self.since_turn.from_numpy(np.array([step - since for _, since in turns], dtype=np.int32))
 
     def destroy(self):
         for m in self.meshes:
             m.destroy()
-        if self._group is not None:
-            self._group.destroy()
+        for group in self._groups:
+            group.destroy()
 
     @ti.func
     def turn(self, w: ti.template(), step, dt):
         """``(cos, sin)`` of mesh ``w``'s angle ``step`` steps into the launch: counted from its
         last speed change, so the same step gets the same bits however the run was cut into
         launches (resumed, re-sorted)."""
-        m = self.motion[w]
-        t = m.turn_angle + m.omega * dt * ti.cast(m.since_turn + step, self.real)
-        return ti.cos(t), ti.sin(t)
+        steps = ti.cast(self.since_turn[w] + step, self.real)
+        return cos_sin(self.turn_angle[w] + self.omega[w] * dt * steps, self.real)
 
     @ti.func
     def to_mesh(self, w: ti.template(), r, cos_t, sin_t):
         """A point ``r`` (simulation frame) in mesh ``w``'s frame."""
-        return rotate(r - self.motion[w].center, self.motion[w].axis, cos_t, -sin_t)
+        return rotate(r - self.center[w], self.axis[w], cos_t, -sin_t)
 
     @ti.func
     def to_world(self, w: ti.template(), v, cos_t, sin_t):
         """A direction in mesh ``w``'s frame, back in the simulation's frame."""
-        return rotate(v, self.motion[w].axis, cos_t, sin_t)
+        return rotate(v, self.axis[w], cos_t, sin_t)

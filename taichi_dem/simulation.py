@@ -249,7 +249,8 @@ class Simulation:
         self._check_every = 8         # GPU: steps queued between rebuild launches (adapted per queue)
         self._serial = n <= serial_below()
         self.contacts = NeighbourList(self.state, self.periodic, self.effects, cell_size, self.skin,
-                                      self.contacts_per_grain, self._serial, meshes=self._meshes)
+                                      self.contacts_per_grain, self._serial, meshes=self._meshes,
+                                      coef=self.coef)
         self._built = True
         self.contacts.rebuild(save_old=True)
         if not self._resuming:

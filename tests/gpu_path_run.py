@@ -1,9 +1,11 @@
 """A small run on the architecture named on the command line; writes its state.
 
 Run by tests/test_gpu_path.py in a fresh process per architecture (Taichi has one
-architecture per process):  python tests/gpu_path_run.py ARCH OUT.npz [drum|pile]
+architecture per process):  python tests/gpu_path_run.py ARCH OUT.npz [drum|pile|mesh]
 
 * drum: a small rotating drum (settled, then turned);
+* mesh: the same drum as a turning triangle mesh, with 60 grains (the grain-mesh lists
+  rebuilt on the device);
 * pile: a hard-compressed polydisperse pile whose contact pool starts with one slot per
   grain and must grow twice during the run (on a GPU: lists that no longer fit, found by
   a rebuild on the device, then grown by the host from the lists saved before it).
@@ -56,13 +58,16 @@ if scene == "pile":
 mat = td.Material()
 fx = td.Effects(tangential=True, rolling="sds", gravity=(0.0, 0.0, -9.81))
 drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.012, length=0.006, angular_velocity=0.0)
-r = radii(120, mat.radius, spread=0.1, seed=3)
+r = radii(120 if scene == "drum" else 60, mat.radius, spread=0.1, seed=3)
+if scene == "mesh":        # the same drum as a turning 48-segment mesh, with end caps
+    from taichi_dem.mesh_shapes import cylinder
+    wall_shape = td.MeshWall(*cylinder(drum.radius, drum.length, segments=48, axis=drum.axis), axis=drum.axis)
 # grains in cell order from the first step on both; re-sorting during the run is CPU-only
 sim = td.Simulation(td.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 20, radius=float(r.min())),
                     sort_every=10**9)
-wall = sim.add_wall(drum)
+wall = sim.add_wall(drum if scene == "drum" else wall_shape)
 sim.add_particles(fill_drum(drum, r, (0.0, 0.0, -9.81), seed=3), radius=r)
-sim.step(int(0.2 / sim.dt))                 # settle for 200 ms (at 80 ms the lattice is still collapsing)
+sim.step(int((0.2 if scene == "drum" else 0.1) / sim.dt))   # settle (at 80 ms the 120 are still collapsing)
 sim.set_material(mat)
 sim.set_drum_speed(wall, np.pi)              # 30 rpm
 sim.step(int(0.04 / sim.dt))                # turn for 40 ms

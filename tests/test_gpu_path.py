@@ -47,3 +47,14 @@ def test_a_pool_that_grows_during_the_run_on_vulkan_follows_the_cpu_to_the_bit(t
     assert int(vk["rebuilds"]) == int(cpu["rebuilds"])
     for key in ("position", "velocity", "angular_velocity"):
         np.testing.assert_array_equal(vk[key], cpu[key], err_msg=key)
+
+
+def test_a_mesh_drum_on_vulkan_follows_the_cpu_to_the_bit(tmp_path):
+    """The mesh-wall path on a GPU: grain-mesh lists rebuilt on the device inside the queue,
+    the mesh's angle counted on the device between read-backs."""
+    cpu, vk = run_on("cpu", tmp_path, "mesh"), run_on("vulkan", tmp_path, "mesh")
+    assert int(cpu["touching"]) > 30 and int(cpu["rebuilds"]) > 1
+    assert np.abs(cpu["velocity"]).max() > 1e-3
+    assert int(vk["rebuilds"]) == int(cpu["rebuilds"])
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(vk[key], cpu[key], err_msg=key)

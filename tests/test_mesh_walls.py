@@ -175,6 +175,8 @@ def test_rolling_resistance_holds_grain_in_mesh_drum_at_atan_mu_r():
         p = sim.snapshot()
         angles.append(math.atan2(-p["position"][0, 0], -p["position"][0, 2]))
         spins.append(p["angular_velocity"][0, 1])
+    # relative to the mesh the grain moves at Omega R_d: one list rebuild per skin / (Omega R_d)
+    assert sim.rebuilds < 3 * sim.time * omega * r_d / sim.skin + 2
     assert np.mean(angles[20:]) == pytest.approx(theta, rel=0.02)
     assert np.mean(spins[20:]) == pytest.approx(omega * r_d / mat.radius, rel=0.1)
 

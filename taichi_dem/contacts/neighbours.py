@@ -33,13 +33,14 @@ class NeighbourList:
     """The hashed grid and the contact pool of ``state``'s grains."""
 
     def __init__(self, state, periodic, effects, cell_size: float, skin: float, capacity: int,
-                 serial: bool, meshes=None, mesh_capacity: int = 8):
+                 serial: bool, meshes=None, coef=None, mesh_capacity: int = 8):
         self.state = state
         self.effects = effects
         self.skin = skin
         self.grid = HashGrid(state.n, cell_size, skin, periodic, state.real, serial)
         self.pool = ContactPool(state.n, capacity, state.real, effects)
         self.meshes = meshes
+        self.coef = coef                 # the coefficient field (its dt turns the meshes)
         n_meshes = 0 if meshes is None else meshes.n
         self.mesh_lists = MeshLists(MeshContactList(state.n, mesh_capacity, state.real, effects)
                                     for _ in range(n_meshes))
@@ -70,11 +71,11 @@ class NeighbourList:
         items = list(self.mesh_lists.items)
         grew = False
         for w, source in enumerate(items):
-            needed = _build_mesh(w, self.state, self.meshes, source, source, save_old, self.skin)
+            needed = _build_mesh(w, self.state, self.meshes, self.coef, source, source, save_old, self.skin)
             lst = source
             while needed > lst.capacity:
                 bigger = lst.grown(needed, self.effects)
-                needed = _build_mesh(w, self.state, self.meshes, bigger, source, False, self.skin)
+                needed = _build_mesh(w, self.state, self.meshes, self.coef, bigger, source, False, self.skin)
                 if lst is not source:
                     lst.destroy()
                 lst = bigger
@@ -148,12 +149,12 @@ def _put_old(holder, count, slots, history, name: str):
 
 
 @ti.kernel
-def _build_mesh(w: ti.template(), state: ti.template(), meshes: ti.template(), lst: ti.template(),
-                old: ti.template(), save_old: ti.template(), skin: ti.f64) -> ti.i32:
+def _build_mesh(w: ti.template(), state: ti.template(), meshes: ti.template(), coef: ti.template(),
+                lst: ti.template(), old: ti.template(), save_old: ti.template(), skin: ti.f64) -> ti.i32:
     """Rebuild mesh ``w``'s list into ``lst`` (the mesh where the next launch starts);
     return the most features a grain needed."""
     lst.go[None] = 1
-    build_mesh_list(w, state, meshes, lst, old, save_old, skin, 0, 0.0, lst.go)
+    build_mesh_list(w, state, meshes, lst, old, save_old, skin, 0, coef[0].dt, lst.go)
     return lst.max_needed[None]
 
 

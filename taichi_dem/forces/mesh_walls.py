@@ -23,14 +23,14 @@ def mesh_loads(i, step, state: ti.template(), meshes: ti.template(), lists: ti.t
         c = coef[ti.static(meshes.rows[w])]
         cos_t, sin_t = meshes.turn(w, step, dt)
         centre = meshes.to_mesh(w, r_i, cos_t, sin_t)
-        omega = meshes.motion[w].omega
-        axis = meshes.motion[w].axis
+        omega = meshes.omega[w]
+        axis = meshes.axis[w]
         if ti.static(lst.has_history):
             hand_over_histories(i, centre, radius_i, mesh, lst)
         for k in range(lst.count[i]):
             delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
             n = meshes.to_world(w, n_mesh, cos_t, sin_t)
-            v_wall = rigid_velocity(omega, axis, meshes.motion[w].center, r_i - radius_i * n)
+            v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
             f, t = _wall_contact(i, k, delta, n, v_wall, omega * axis, state, lst, c, fx)
             force += f
             torque += t
