@@ -52,7 +52,7 @@ def _frame(axis, gravity):
 
 
 def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0,
-              axial_bounds=None) -> np.ndarray:
+              axial_bounds=None, avoid=None) -> np.ndarray:
     """Positions [m] (N, 3) for grains of radii ``grain_radius`` (N,) inside ``drum``.
 
     Lattice sites inside the drum (clear of the shell and, with end walls, of
@@ -67,6 +67,8 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     (``drum.length`` further on) are at least ``s`` apart as well, and every
     grain lies strictly inside the period even after the jitter.
 
+    ``avoid``: a :class:`~taichi_dem.MeshWall` inside the drum (lifters, say): sites
+    closer to it than ``1.02 R_max`` are left empty.
     Raises ``ValueError`` when the grains do not fit.
     """
     grain_radius = np.asarray(grain_radius, float)
@@ -96,6 +98,13 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     hh, vv, aa = np.meshgrid(u, u, axial, indexing="ij")
     inside = hh**2 + vv**2 <= (reach - 0.02 * r_max) ** 2
     sites = np.stack([hh[inside], vv[inside], aa[inside]], axis=1)
+    centre = np.asarray(drum.center, float)
+    if avoid is not None:
+        from .mesh_topology import distance_to_mesh
+        world = centre + sites[:, 0:1] * horizontal + sites[:, 1:2] * up + sites[:, 2:3] * axis
+        at = np.asarray(avoid.center)
+        gap = distance_to_mesh(world - at, avoid.vertices - at, avoid.faces, spacing)
+        sites = sites[gap >= 1.02 * r_max]
     if len(sites) < n:
         raise ValueError(f"{n} grains do not fit in the drum (room for {len(sites)} on the filling "
                          f"lattice); lower fill_fraction or the grain radius")
@@ -103,5 +112,4 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     order = np.lexsort((rng.random(len(sites)), sites[:, 1]))      # lowest first, ties at random
     sites = sites[order[:n]]
     sites += rng.uniform(-0.01, 0.01, sites.shape) * r_max
-    centre = np.asarray(drum.center, float)
     return centre + sites[:, 0:1] * horizontal + sites[:, 1:2] * up + sites[:, 2:3] * axis

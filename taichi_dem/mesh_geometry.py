@@ -58,6 +58,16 @@ def rotate(v, axis, cos_t, sin_t):
     return v * cos_t + axis.cross(v) * sin_t + axis * (axis.dot(v) * (1 - cos_t))
 
 
+@ti.func
+def _from_point(r, radius, n_default):
+    """Overlap and unit normal of a grain whose centre is ``r`` from the closest point."""
+    dist = r.norm()
+    n = n_default
+    if dist > 0:
+        n = r / dist
+    return radius - dist, n
+
+
 @ti.data_oriented
 class MeshGeometry:
     """One mesh in its frame (vertices relative to its rotation centre at the start)."""
@@ -216,28 +226,34 @@ class MeshGeometry:
         """``(delta, n)``: the overlap [m] of a grain (centre ``c`` in the mesh's frame) with
         the feature where its closest point is a local minimum of the distance to the
         surface, else ``delta <= 0``; ``n``: unit normal from the feature to the grain."""
-        up = ti.Vector([0, 0, 1], dt=self.real)
+        # the distance first: the region tests (which read the neighbours) only where it touches
         delta = ti.cast(-1, self.real)
-        n = up
+        n = ti.Vector([0, 0, 1], dt=self.real)
+        r2 = radius * radius
         if feature < self.n_faces:
-            if self.face_inside(feature, c):
-                h = self.face_height(feature, c)
-                n = self.face_normal[feature] * (1 if h >= 0 else -1)
-                delta = radius - ti.abs(h)
+            h = self.face_height(feature, c)
+            if h * h < r2:
+                if self.face_inside(feature, c):
+                    n = self.face_normal[feature] * (1 if h >= 0 else -1)
+                    delta = radius - ti.abs(h)
+        elif feature < self.n_faces + self.n_edges:
+            e = feature - self.n_faces
+            s = self.along(e, c)
+            if s > 0 and s < self.edge_len2[e]:
+                r = c - (self.x[self.edge_a[e]] + (s / self.edge_len2[e]) * self.edge_dir[e])
+                if r.norm_sqr() < r2:
+                    ok = True
+                    for q in range(self.edge_face_start[e], self.edge_face_start[e + 1]):
+                        slot = self.edge_face_slot[q]
+                        if self.side(slot // 3, slot % 3, c) > 0:
+                            ok = False
+                    if ok:
+                        delta, n = _from_point(r, radius, n)
         else:
-            p = c * 0
-            ok = True
-            if feature < self.n_faces + self.n_edges:
-                e = feature - self.n_faces
-                s = self.along(e, c)
-                ok = s > 0 and s < self.edge_len2[e]
-                for q in range(self.edge_face_start[e], self.edge_face_start[e + 1]):
-                    slot = self.edge_face_slot[q]
-                    if self.side(slot // 3, slot % 3, c) > 0:
-                        ok = False
-                p = self.x[self.edge_a[e]] + (s / self.edge_len2[e]) * self.edge_dir[e]
-            else:
-                v = feature - self.n_faces - self.n_edges
+            v = feature - self.n_faces - self.n_edges
+            r = c - self.x[v]
+            if r.norm_sqr() < r2:
+                ok = True
                 for q in range(self.vertex_edge_start[v], self.vertex_edge_start[v + 1]):
                     e = self.vertex_edge[q]
                     s = self.along(e, c)
@@ -246,13 +262,8 @@ class MeshGeometry:
                             ok = False
                     elif s < self.edge_len2[e]:
                         ok = False
-                p = self.x[v]
-            if ok:
-                r = c - p
-                dist = r.norm()
-                if dist > 0:
-                    n = r / dist
-                delta = radius - dist
+                if ok:
+                    delta, n = _from_point(r, radius, n)
         return delta, n
 
 

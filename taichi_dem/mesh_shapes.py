@@ -111,7 +111,7 @@ def drum_with_lifters(radius, length, segments=64, lifters=6, *, lifter_height, 
     from the axis (the drum's innermost point) and spans ``lifter_width`` [m]
     across. Each bar is a separate closed box (8 vertices, 12 outward-wound
     triangles) that crosses the shell: it reaches out to ``vertex_radius +
-    lifter_height`` and past each end cap by ``lifter_height``, so its outer
+    lifter_height / 10`` and past each end cap by ``lifter_height / 10``, so its outer
     and end faces lie outside the drum, the shell and caps under it are
     hidden inside it, and no face of a bar lies in the plane of a shell or
     cap face. Grains only ever see the bar's inner and side faces.
@@ -137,9 +137,10 @@ def drum_with_lifters(radius, length, segments=64, lifters=6, *, lifter_height, 
         raise ValueError(f"lifter_width {width!r} is too large: {lifters} bars of this width "
                          f"would overlap at {inner!r} m from the axis")
     local, faces = _cylinder_local(radius, length, segments, True)
-    outer = big + height
-    size = np.array([outer - inner, width, length + 2.0 * height])
-    base = _BOX_CORNERS * size + [inner, -0.5 * width, -0.5 * length - height]
+    overhang = 0.1 * height       # out of the drum, past the shell and the caps (drawn, never touched)
+    outer = big + overhang
+    size = np.array([outer - inner, width, length + 2.0 * overhang])
+    base = _BOX_CORNERS * size + [inner, -0.5 * width, -0.5 * length - overhang]
     verts, tris = [local], [faces]
     for k in range(lifters):
         phi = 2.0 * math.pi * k / lifters

@@ -24,8 +24,10 @@ from .analysis.flow import angle_of_repose, froude_number
 from .io.atomic import atomic_path, write_png, write_text
 from .io.snapshots import save_npz, save_vtk
 from .render import overlay
+from .render.camera import mesh_outline
 from .render.colors import grain_colors
 from .render.movie import write_gif, write_mp4
+from .walls import Drum
 
 CSV_COLUMNS = ("frame", "time_s", "drum_turns", "angle_of_repose_deg", "surface_angle_deg",
                "principal_angle_deg", "froude", "kinetic_energy_J", "mean_speed_m_s")
@@ -43,11 +45,15 @@ class DrumRecorder:
     """
 
     def __init__(self, out_dir, sim, drum_index, renderer, coloring="speed", gravity=(0, 0, -9.81),
-                 initial_h=None, npz=True, vtk=True, speed_scale=0.2, annotate=True):
+                 initial_h=None, npz=True, vtk=True, speed_scale=0.2, annotate=True, container=None):
         self.out_dir = out_dir
         self.sim = sim
         self.drum_index = drum_index
-        self.drum = sim.walls[drum_index]
+        wall = sim.walls[drum_index]
+        # a mesh drum is measured and framed as the cylinder ``container`` it lines, and
+        # drawn by its edges
+        self.mesh = None if isinstance(wall, Drum) else wall
+        self.drum = wall if container is None else container
         self.renderer = renderer
         self.coloring = coloring
         self.gravity = gravity
@@ -111,8 +117,13 @@ class DrumRecorder:
     def _image(self, snap, omega):
         """The frame's picture: the renderer's image, annotated unless ``annotate`` is off."""
         colours = grain_colors(self.coloring, snap, initial_h=self.initial_h, speed_scale=self.speed_scale)
-        image = self.renderer.render(snap["position"], snap["radius"], colours, drum=self.drum,
-                                     drum_angle=self.sim.drum_angle(self.drum_index))
+        angle = self.sim.drum_angle(self.drum_index)
+        if self.mesh is None:
+            image = self.renderer.render(snap["position"], snap["radius"], colours, drum=self.drum,
+                                         drum_angle=angle)
+        else:
+            image = self.renderer.render(snap["position"], snap["radius"], colours,
+                                         lines=mesh_outline(self.mesh, angle))
         if self.annotate:
             r = snap["radius"]
             image = overlay.annotate(image, time_s=self.sim.time, drum_rpm=overlay.rpm(omega),

@@ -124,8 +124,8 @@ def test_lifters_counts_and_closed_boxes():
     shell_v, shell_f = cylinder(R, L, segments=N)
     assert np.array_equal(v[:len(shell_v)], shell_v) and np.array_equal(f[:len(shell_f)], shell_f)
     assert_closed_oriented(f)
-    outer = vertex_radius(R, N) + H
-    box = (outer - (R - H)) * W * (L + 2 * H)
+    outer = vertex_radius(R, N) + H / 10
+    box = (outer - (R - H)) * W * (L + 2 * H / 10)
     for k in range(K):
         faces = f[4 * N + 12 * k: 4 * N + 12 * (k + 1)]
         assert set(np.unique(faces)) == set(range(2 * N + 2 + 8 * k, 2 * N + 2 + 8 * (k + 1)))
@@ -151,7 +151,7 @@ def test_lifters_innermost_extent_and_spacing():
     inner = min(radial_distance_2d(v[tri]) for tri in f[side])
     assert inner == pytest.approx(R - H, rel=1e-12)
     ends = f[4 * N:][np.abs(n[4 * N:, 2]) > 0.5]  # bar ends lie outside the caps
-    assert np.allclose(np.abs(v[ends][..., 2]), L / 2 + H, rtol=1e-12)
+    assert np.allclose(np.abs(v[ends][..., 2]), L / 2 + H / 10, rtol=1e-12)
     boxes = v[2 * N + 2:].reshape(K, 8, 3)
     c = boxes.mean(axis=1)
     angles = np.arctan2(c[:, 1], c[:, 0])

@@ -175,3 +175,35 @@ def test_interrupted_drum_run_keeps_its_frames_and_resumes_to_the_same_result(tm
     b = load_npz(str(cut / "snapshots" / "state_00006.npz"))
     np.testing.assert_array_equal(a["position"], b["position"])
     assert sorted(f for f in os.listdir(cut) if f.startswith("checkpoint_")) == ["checkpoint_00007.npz"]
+
+
+def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_path):
+    """scenes/drum_with_lifters.py, shrunk: its STL is written and read back, the grains
+    fill around the bars, and after turning none has left the drum or cut into a bar."""
+    import drum_with_lifters
+    from taichi_dem.io.snapshots import load_npz
+    from taichi_dem.mesh_topology import distance_to_mesh
+    path = drum_with_lifters.write_mesh(str(tmp_path / "lifters.stl"))
+    o = dataclasses.replace(drum_with_lifters.options, fill=0.2, settle=0.02, duration=0.04, fps=50.0,
+                            width=160, height=120, quiet=True, out=str(tmp_path), mesh_file=path,
+                            movie=False)
+    r = drum.run(o)
+    assert len(os.listdir(tmp_path / "frames")) == 3
+    ok, snap = inside_drum(tmp_path / "snapshots")
+    assert ok and np.all(np.isfinite(snap["velocity"]))
+    wall = td.MeshWall.from_file(path)
+    angle = r["rows"][-1]["drum_turns"] * 2 * math.pi       # the bars turned with the drum
+    c, s = math.cos(angle), math.sin(angle)
+    turn = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])     # about +y: z -> x
+    gap = distance_to_mesh(snap["position"], wall.vertices @ turn.T, wall.faces, 0.004)
+    assert np.all(gap > 0.9 * snap["radius"])
+    assert np.sum(gap < 1.05 * snap["radius"]) >= 10        # and grains do lean on the mesh
+
+
+@pytest.mark.parametrize("changes, name", [
+    (dict(lifters=-1), "lifters"), (dict(segments=4, wall="mesh"), "segments"),
+    (dict(wall="mesh", periodic=True), "periodic"), (dict(lifters=4, end_wall_mu=0.2), "end_wall_mu"),
+    (dict(wall="grid"), "wall")])
+def test_mesh_drum_options_are_checked(changes, name):
+    with pytest.raises(OptionError, match=name):
+        quick(**changes)

@@ -25,15 +25,21 @@ def mesh_loads(i, step, state: ti.template(), meshes: ti.template(), lists: ti.t
         centre = meshes.to_mesh(w, r_i, cos_t, sin_t)
         omega = meshes.omega[w]
         axis = meshes.axis[w]
-        if ti.static(lst.has_history):
-            hand_over_histories(i, centre, radius_i, mesh, lst)
+        ended = False
         for k in range(lst.count[i]):
             delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
-            n = meshes.to_world(w, n_mesh, cos_t, sin_t)
-            v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
-            f, t = _wall_contact(i, k, delta, n, v_wall, omega * axis, state, lst, c, fx)
-            force += f
-            torque += t
+            if delta > 0:
+                n = meshes.to_world(w, n_mesh, cos_t, sin_t)
+                v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
+                f, t = _wall_contact(i, k, delta, n, v_wall, omega * axis, state, lst, c, fx)
+                force += f
+                torque += t
+            elif ti.static(lst.has_history):
+                ended = ended or _held(lst, i, k)
+        # contacts that ended this step hand their springs on (rare: a second pass)
+        if ti.static(lst.has_history):
+            if ended:
+                hand_over_histories(i, centre, radius_i, mesh, lst)
     return force, torque
 
 
@@ -52,10 +58,11 @@ def _held(lst: ti.template(), i, k):
 
 @ti.func
 def hand_over_histories(i, centre, radius, mesh: ti.template(), lst: ti.template()):
-    """A contact that ends while the grain still touches the mesh through a feature whose
-    normal is within 45 degrees of it hands its springs over to that contact (added to its
-    own): the grain rolling or resting across from one face to the next keeps its friction
-    and rolling springs, as on one smooth surface, instead of slipping until new ones build."""
+    """After the step's contacts: each contact that ended (it holds springs, and its feature
+    no longer touches) hands its springs over to the touching contact whose normal is nearest
+    its own, within 45 degrees (added to that one's, for the next step), and is cleared: a
+    grain rolling or resting across from one face to the next keeps its friction and rolling
+    springs, as on one smooth surface, instead of slipping until new ones build."""
     for k in range(lst.count[i]):
         delta, _ = mesh.feature_contact(lst.feature[i, k], centre, radius)
         if delta <= 0 and _held(lst, i, k):
@@ -67,11 +74,11 @@ def hand_over_histories(i, centre, radius, mesh: ti.template(), lst: ti.template
                 if j != k and d_j > 0 and n_j.dot(n_end) > best_cos:
                     best = j
                     best_cos = n_j.dot(n_end)
-            if best >= 0:
-                for name in ti.static(lst.kept):
-                    field = ti.static(getattr(lst, name))
+            for name in ti.static(lst.kept):
+                field = ti.static(getattr(lst, name))
+                if best >= 0:
                     field[i, best] += field[i, k]
-                    field[i, k] *= 0
+                field[i, k] *= 0
 
 
 @ti.func

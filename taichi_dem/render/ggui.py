@@ -67,17 +67,22 @@ class GGUIRenderer:
         self.ti_camera.z_far(20.0 * distance)
         self.scene.set_camera(self.ti_camera)
 
-    def _outline(self, drum, angle):
-        circle, ticks = rim_points(drum, angle)
-        segs = np.concatenate([np.stack([circle[:-1], circle[1:]], axis=1).reshape(-1, 3),
-                               ticks.reshape(-1, 3)]) - self.origin
+    def _outline(self, drum, angle, lines):
+        parts = [np.zeros((0, 3))]
+        if drum is not None:
+            circle, ticks = rim_points(drum, angle)
+            parts += [np.stack([circle[:-1], circle[1:]], axis=1).reshape(-1, 3), ticks.reshape(-1, 3)]
+        if lines is not None:
+            parts.append(np.asarray(lines, float).reshape(-1, 3))
+        segs = np.concatenate(parts) - self.origin
         if self._lines is None or self._lines.shape[0] != len(segs):
             self._lines = ti.Vector.field(3, ti.f32, shape=len(segs))
         self._lines.from_numpy(segs.astype(np.float32))
         return self._lines
 
-    def render(self, position, radius, colors, drum=None, drum_angle=0.0) -> np.ndarray:
-        """Image (H, W, 3) uint8 of the grains (and the drum outline)."""
+    def render(self, position, radius, colors, drum=None, drum_angle=0.0, lines=None) -> np.ndarray:
+        """Image (H, W, 3) uint8 of the grains (and the drum outline, and ``lines``: segments
+        (M, 2, 3) [m], e.g. a mesh wall's edges)."""
         pos = np.zeros((self.centres.shape[0], 3), np.float32)
         pos[: len(position)] = np.asarray(position) - self.origin
         self.centres.from_numpy(pos)
@@ -94,8 +99,8 @@ class GGUIRenderer:
         self.scene.point_light(tuple(light), (0.9, 0.9, 0.9))
         self.scene.particles(self.centres, radius=float(np.max(radius)), per_vertex_color=self.colours,
                              per_vertex_radius=self.radii)
-        if drum is not None:
-            self.scene.lines(self._outline(drum, drum_angle), width=3.0, color=(0.2, 0.2, 0.2))
+        if drum is not None or lines is not None:
+            self.scene.lines(self._outline(drum, drum_angle, lines), width=3.0, color=(0.2, 0.2, 0.2))
         self.canvas.set_background_color(self.background)
         self.canvas.scene(self.scene)
         img = self.window.get_image_buffer_as_numpy()          # (W, H, 4), row 0 at the bottom

@@ -68,8 +68,9 @@ class SoftwareRenderer:
     def _project(self, points):
         return self.camera.project(points)
 
-    def render(self, position, radius, colors, drum=None, drum_angle=0.0) -> np.ndarray:
-        """Image (H, W, 3) uint8 of the grains (and the drum outline)."""
+    def render(self, position, radius, colors, drum=None, drum_angle=0.0, lines=None) -> np.ndarray:
+        """Image (H, W, 3) uint8 of the grains (and the drum outline, and ``lines``: segments
+        (M, 2, 3) [m], e.g. a mesh wall's edges)."""
         n = len(position)
         if n > self.n:
             raise ValueError(f"the renderer was made for {self.n} grains, got {n}")
@@ -87,13 +88,16 @@ class SoftwareRenderer:
         self._splat(n, False)
         self._splat(n, True)
         img = (np.clip(self.image.to_numpy(), 0, 1) * 255 + 0.5).astype(np.uint8)
+        segments = []
         if drum is not None:
-            self._draw_outline(img, drum, drum_angle)
+            circle, ticks = rim_points(drum, drum_angle)
+            segments += list(zip(circle[:-1], circle[1:])) + [tuple(t) for t in ticks]
+        if lines is not None:
+            segments += [tuple(seg) for seg in np.asarray(lines)]
+        self._draw_segments(img, segments)
         return img
 
-    def _draw_outline(self, img, drum, angle):
-        circle, ticks = rim_points(drum, angle)
-        segments = list(zip(circle[:-1], circle[1:])) + [tuple(t) for t in ticks]
+    def _draw_segments(self, img, segments):
         h, w = img.shape[:2]
         for a, b in segments:
             pa, pb = self._project(np.stack([a, b]))[:, :2]

@@ -31,6 +31,9 @@ from ..backend import ARCHS, ensure_initialized, init
 from ..fill import fill_drum, grains_for_fill, radii
 from ..io.atomic import write_text
 from ..material import Effects, Material
+from ..mesh_files import write_stl
+from ..mesh_shapes import cylinder, drum_with_lifters
+from ..mesh_wall import MeshWall
 from ..recorder import DrumRecorder
 from ..render import COLORINGS, RENDERERS, DrumCamera, make_renderer
 from ..simulation import Simulation
@@ -61,6 +64,14 @@ class DrumOptions:
     tangential: bool = option(True, "tangential (Cundall-Strack) friction; off: frictionless grains")
     twisting: str = option("none", "twisting-resistance model (sds: spring-dashpot-slider about the normal)",
                            ("none", "sds"))
+    wall: str = option("analytic", "the drum's wall: the exact cylinder, or a triangle mesh of it "
+                       "(mesh: `segments` flats; also with lifters or a mesh_file)", ("analytic", "mesh"))
+    segments: int = option(64, "flats of the mesh drum's shell, >= 8")
+    lifters: int = option(0, "lifter bars (flights) along the mesh drum's shell, >= 0 (> 0: a mesh wall)")
+    lifter_height: float = option(0.004, "how far a lifter stands in from the shell [m]")
+    lifter_width: float = option(0.002, "width of a lifter bar [m]")
+    mesh_file: str | None = option(None, "an STL or OBJ file [m] to use as the drum's wall (turning "
+                                         "about the drum axis) instead of a generated one")
     wall_mu: float | None = option(None, "friction of the drum's shell and end walls against the grains; "
                                          "None: the grains' mu")
     end_wall_mu: float | None = option(None, "friction of the end walls alone; None: as the shell")
@@ -90,9 +101,21 @@ class DrumOptions:
             v = getattr(self, name)
             require(v is None or (math.isfinite(v) and v >= 0), name, "a finite number >= 0", v)
         require(0 <= self.spread < 1, "spread", "in [0, 1)", self.spread)
+        require(self.segments >= 8, "segments", "at least 8", self.segments)
+        require(self.lifters >= 0, "lifters", ">= 0", self.lifters)
+        finite_positive(self, "lifter_height", "lifter_width")
+        require(not (self.meshed and self.periodic), "periodic", "False with a mesh drum (its end caps "
+                "close the drum)", self.periodic)
+        require(not (self.meshed and self.end_wall_mu is not None), "end_wall_mu",
+                "None with a mesh drum (one material for the whole mesh: set wall_mu)", self.end_wall_mu)
         require(self.checkpoint_every >= 0, "checkpoint_every", ">= 0", self.checkpoint_every)
         require(self.width >= 16, "width", "at least 16 pixels", self.width)
         require(self.height >= 16, "height", "at least 16 pixels", self.height)
+
+    @property
+    def meshed(self) -> bool:
+        """True when the drum's wall is a triangle mesh."""
+        return self.wall == "mesh" or self.lifters > 0 or self.mesh_file is not None
 
     @property
     def angular_velocity(self) -> float:
@@ -110,16 +133,40 @@ def build(o: DrumOptions, material: Material | None = None):
                  gravity=GRAVITY, twisting=None if o.twisting == "none" else o.twisting)
     shell = None if o.wall_mu is None else dataclasses.replace(mat, mu=o.wall_mu)
     ends = None if o.end_wall_mu is None else dataclasses.replace(mat, mu=o.end_wall_mu)
-    drum = Drum(center=(0.0, 0.0, 0.0), axis=AXIS, radius=o.drum_radius, length=o.length,
-                angular_velocity=0.0, end_walls=not o.periodic, material=shell, end_wall_material=ends)
+    drum = container(o, shell, ends)
+    wall = mesh_wall(o, shell) if o.meshed else drum
     r = radii(grains_for_fill(drum, o.grain_radius, o.fill), o.grain_radius, o.spread, seed=o.seed)
     dt = timestep.dt_fraction(mat, o.dt_fraction, radius=float(r.min()))
     periodic = {"y": (-o.length / 2, o.length / 2)} if o.periodic else None
     sim = Simulation(timestep.settling_material(mat), fx, dt=dt, precision=o.precision, periodic=periodic)
-    drum_index = sim.add_wall(drum)
-    position = fill_drum(drum, r, GRAVITY, seed=o.seed)
+    drum_index = sim.add_wall(wall)
+    position = fill_drum(drum, r, GRAVITY, seed=o.seed, avoid=wall if o.meshed else None)
     sim.add_particles(position, radius=r)
     return sim, mat, drum_index, position
+
+
+def container(o: DrumOptions, shell=None, ends=None) -> Drum:
+    """The analytic drum of the options: the wall itself, or the cylinder a mesh wall lines
+    (its fill, camera, flow measures and Froude number)."""
+    return Drum(center=(0.0, 0.0, 0.0), axis=AXIS, radius=o.drum_radius, length=o.length,
+                angular_velocity=0.0, end_walls=not o.periodic, material=shell, end_wall_material=ends)
+
+
+def mesh_wall(o: DrumOptions, material=None) -> MeshWall:
+    """The mesh drum: ``mesh_file``, or a closed ``segments``-flat cylinder (with ``lifters``
+    bars), written to ``out/drum_mesh.stl`` and read back from it, as a user's file would be."""
+    path = o.mesh_file
+    if path is None:
+        if o.lifters:
+            vertices, faces = drum_with_lifters(o.drum_radius, o.length, o.segments, o.lifters,
+                                                lifter_height=o.lifter_height, lifter_width=o.lifter_width,
+                                                axis=AXIS)
+        else:
+            vertices, faces = cylinder(o.drum_radius, o.length, o.segments, axis=AXIS)
+        os.makedirs(o.out, exist_ok=True)
+        path = os.path.join(o.out, "drum_mesh.stl")
+        write_stl(path, vertices, faces)
+    return MeshWall.from_file(path, axis=AXIS, material=material)
 
 
 def save_progress(out, sim, frames_done):
@@ -171,11 +218,11 @@ def run(o: DrumOptions | None = None, material: Material | None = None) -> dict:
     else:
         os.makedirs(o.out, exist_ok=True)
         np.save(os.path.join(o.out, "initial_position.npy"), position)
-    drum = sim.walls[drum_index]
+    drum = container(o)
     camera = DrumCamera.along_axis(drum, GRAVITY, o.width, o.height)
     renderer = make_renderer(o.renderer, camera, sim.n_particles, origin=drum.center) if o.frames else None
     rec = DrumRecorder(o.out, sim, drum_index, renderer, o.coloring, GRAVITY, position[:, 0],
-                       npz=o.snapshots, vtk=o.snapshots)
+                       npz=o.snapshots, vtk=o.snapshots, container=drum)
     steps_per_frame = max(1, int(round(1.0 / (o.fps * sim.dt))))
     settle_steps = int(round(o.settle / sim.dt))
     n_frames = int(round(o.duration * o.fps))
