@@ -110,6 +110,14 @@ class MeshWall:
     def surface_materials(self) -> tuple:
         return (self.material,)
 
+    def misplaced(self, position, radius, tolerance):
+        """Start-up check: the grains closer to the surface than ``1 - tolerance`` of their
+        radius (cutting into it), and the word for it."""
+        from .mesh_topology import distance_to_mesh
+        at = np.asarray(self.center)
+        gap = distance_to_mesh(position - at, self.vertices - at, self.faces, 2.0 * float(radius.max()))
+        return gap < (1.0 - tolerance) * radius, "cutting into"
+
     def record(self) -> dict:
         """JSON-able fields (vertices and faces as nested lists; floats round-trip exactly)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}

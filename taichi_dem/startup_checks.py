@@ -10,34 +10,13 @@ import warnings
 
 import numpy as np
 
-from .mesh_topology import distance_to_mesh
-from .walls import Drum, MeshWall, PlaneWall
-
 
 def check_inside_walls(walls, position, radius, tolerance=0.01):
-    """Raise ``ValueError`` if a grain starts outside a wall (or, for a mesh, cutting into
-    it) by more than ``tolerance`` of its radius."""
+    """Raise ``ValueError`` if a grain starts outside a wall (behind a plane, out of a drum,
+    cutting into a mesh) by more than ``tolerance`` of its radius: each wall type says which
+    of its grains are misplaced (``wall.misplaced``)."""
     for k, w in enumerate(walls):
-        if isinstance(w, MeshWall):
-            cell = 2.0 * float(radius.max())
-            gap = distance_to_mesh(position - np.asarray(w.center), w.vertices - np.asarray(w.center),
-                                   w.faces, cell)
-            out = gap < (1.0 - tolerance) * radius
-            where = "cutting into"
-        elif isinstance(w, PlaneWall):
-            rel = position - np.asarray(w.point)
-            out = rel @ np.asarray(w.normal) < -tolerance * radius
-            where = "behind"
-        elif isinstance(w, Drum):
-            rel = position - np.asarray(w.center)
-            axial = rel @ np.asarray(w.axis)
-            radial = np.linalg.norm(rel - axial[:, None] * np.asarray(w.axis), axis=1)
-            out = radial + radius > w.radius + tolerance * radius
-            if w.end_walls:
-                out |= np.abs(axial) + radius > w.length / 2 + tolerance * radius
-            where = "outside"
-        else:
-            raise TypeError(f"no start-up check for a {type(w).__name__}")
+        out, where = w.misplaced(position, radius, tolerance)
         if np.any(out):
             i = int(np.argmax(out))
             raise ValueError(f"grain {i} at {position[i].tolist()} (radius {radius[i]:.4g} m) starts {where} "

@@ -37,8 +37,7 @@ def check_wall_material(wall_material, grains):
 
 def wall_record(wall) -> dict:
     """A JSON-able record of ``wall`` (its type and fields, materials as dicts)."""
-    fields = wall.record() if hasattr(wall, "record") else dataclasses.asdict(wall)
-    return {"type": type(wall).__name__, **fields}
+    return {"type": type(wall).__name__, **wall.record()}
 
 
 def wall_from_record(record: dict):
@@ -78,6 +77,14 @@ class PlaneWall:
     def surface_materials(self) -> tuple:
         """Material of the plane (``None``: the grains')."""
         return (self.material,)
+
+    def record(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def misplaced(self, position, radius, tolerance):
+        """Start-up check: the grains (centres (N, 3), radii (N,)) behind the plane by more
+        than ``tolerance`` of their radius, and the word for it."""
+        return (position - np.asarray(self.point)) @ np.asarray(self.normal) < -tolerance * radius, "behind"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +144,20 @@ class Drum:
         """Material of the shell and of the end walls (``None``: the grains')."""
         end = self.material if self.end_wall_material is None else self.end_wall_material
         return (self.material, end)
+
+    def record(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def misplaced(self, position, radius, tolerance):
+        """Start-up check: the grains poking out of the shell (or the end walls) by more than
+        ``tolerance`` of their radius, and the word for it."""
+        rel = position - np.asarray(self.center)
+        axial = rel @ np.asarray(self.axis)
+        radial = np.linalg.norm(rel - axial[:, None] * np.asarray(self.axis), axis=1)
+        out = radial + radius > self.radius + tolerance * radius
+        if self.end_walls:
+            out |= np.abs(axial) + radius > self.length / 2 + tolerance * radius
+        return out, "outside"
 
 
 WALL_TYPES = (PlaneWall, Drum, MeshWall)

@@ -181,7 +181,6 @@ def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_pat
     """scenes/drum_with_lifters.py, shrunk: its STL is written and read back, the grains
     fill around the bars, and after turning none has left the drum or cut into a bar."""
     import drum_with_lifters
-    from taichi_dem.io.snapshots import load_npz
     from taichi_dem.mesh_topology import distance_to_mesh
     path = drum_with_lifters.write_mesh(str(tmp_path / "lifters.stl"))
     o = dataclasses.replace(drum_with_lifters.options, fill=0.2, settle=0.02, duration=0.04, fps=50.0,

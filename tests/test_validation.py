@@ -99,7 +99,7 @@ def test_add_particles_refuses_bad_arrays(kwargs, error, match):
 
 def test_walls_and_steps_are_checked():
     sim = td.Simulation()
-    with pytest.raises(TypeError, match="wall must be a PlaneWall or Drum"):
+    with pytest.raises(TypeError, match="wall must be a PlaneWall, Drum or MeshWall"):
         sim.add_wall("floor")
     with pytest.raises(ValueError, match="normal must be a non-zero vector"):
         td.PlaneWall(normal=(0, 0, 0))
@@ -158,3 +158,27 @@ def test_a_run_that_goes_non_finite_stops_at_once_naming_step_grain_and_quantity
     with pytest.raises(FloatingPointError, match="frame 0 not written"):
         rec.frame()
     assert not (tmp_path / "frames" / "frame_00000.png").exists()
+
+
+def test_mesh_walls_refuse_bad_meshes_and_grains_cutting_into_them():
+    import numpy as np
+    square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    for kwargs, exc, name in [
+            (dict(vertices=square[:, :2], faces=faces), ValueError, "vertices"),
+            (dict(vertices=square, faces=faces + 2), ValueError, "faces"),
+            (dict(vertices=square, faces=np.array([[0, 1, 1]])), ValueError, "degenerate"),
+            (dict(vertices=square, faces=faces + 0.5), TypeError, "faces"),
+            (dict(vertices=square * np.nan, faces=faces), ValueError, "vertices"),
+            (dict(vertices=square, faces=faces, axis=(0, 0, 0)), ValueError, "axis"),
+            (dict(vertices=square, faces=faces, angular_velocity=float("inf")), ValueError, "angular_velocity"),
+            (dict(vertices=square, faces=faces, material="steel"), TypeError, "material")]:
+        with pytest.raises(exc, match=name):
+            td.MeshWall(**kwargs)
+    sim = td.Simulation()
+    sim.add_wall(td.MeshWall(square * 0.01, faces))
+    sim.add_particles([[0.005, 0.005, 0.0009], [0.005, 0.002, 0.002]])   # the first cuts in by 0.1 mm
+    with pytest.raises(ValueError, match="grain 0 .* starts cutting into wall 0 \\(MeshWall\\); 1 grains"):
+        sim.step(1)
+    with pytest.raises(FileNotFoundError, match="no_such.stl"):
+        td.MeshWall.from_file("no_such.stl")
