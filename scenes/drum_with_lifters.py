@@ -1,15 +1,15 @@
 """A drum with lifters (a rotary dryer or kiln), as a recipe to copy.
 
-    python scenes/drum_with_lifters.py      # the same run as the options below on the CLI:
-    taichi-dem drum --lifters 6 --out renders/drum_with_lifters
+    python scenes/drum_with_lifters.py      # about the run of the options below on the CLI:
+    taichi-dem drum --lifters 6 --lifter-height 0.006 --fill 0.2 --rpm 45 --out renders/drum_with_lifters
 
 The drum is a triangle mesh: a 64-flat closed cylinder of radius 25 mm and
-length 10 mm with six bars (flights) 4 mm high and 2 mm wide along its shell,
+length 10 mm with six bars (flights) 6 mm high and 2 mm wide along its shell,
 written to drum_with_lifters.stl and read back from it as a user's own STL would
-be (`MeshWall.from_file`). 928 Table 1 grains (R = 1 mm) fill it, settle, and
-it turns at 30 rpm for 3 s: the bars lift grains out of the bed and shower them
-across the drum. Writes renders/drum_with_lifters/: frames, drum.mp4, drum.gif,
-flow.csv, snapshots, checkpoints. Takes about 50 minutes on 2 CPU cores.
+be (`MeshWall.from_file`). 563 Table 1 grains (R = 1 mm) fill a fifth of it,
+settle, and it turns at 45 rpm for 3 s: the bars lift grains out of the bed and
+shower them across the drum. Writes renders/drum_with_lifters/: frames, drum.mp4,
+drum.gif, flow.csv, snapshots, checkpoints.
 """
 import os
 
@@ -21,7 +21,7 @@ OUT = os.path.join("renders", "drum_with_lifters")
 DRUM_RADIUS = 0.025      # [m]
 LENGTH = 0.010           # [m], closed by the mesh's end caps
 LIFTERS = 6              # bars along the shell
-LIFTER_HEIGHT = 0.004    # how far each bar stands in from the shell [m]
+LIFTER_HEIGHT = 0.006    # how far each bar stands in from the shell [m]
 LIFTER_WIDTH = 0.002     # [m]
 
 
@@ -35,8 +35,8 @@ def write_mesh(path):
 
 
 options = drum.DrumOptions(
-    rpm=30.0,                          # drum speed [rev/min]
-    fill=0.33,                         # of the drum volume
+    rpm=45.0,                          # drum speed [rev/min] (Froude number 0.057)
+    fill=0.2,                          # of the drum volume
     drum_radius=DRUM_RADIUS,           # the cylinder the mesh lines (fill, camera, measures)
     length=LENGTH,
     mesh_file=os.path.join(OUT, "drum_with_lifters.stl"),
