@@ -10,72 +10,73 @@ import dataclasses
 import math
 
 from ._validate import finite_vector, non_negative, positive
+from .laws import registry
 
+
+def _choices(slot: str, first) -> tuple:
+    """The registered choices of ``slot``, ``first`` first, ``None`` (off) last."""
+    names = registry.choices(slot)
+    return (first,) + tuple(n for n in names if n != first)
+
+
+#: Normal laws a scene may pick (docs/model.md, "Normal force").
+NORMAL_MODELS = _choices("normal", "linear")
 #: Rolling-resistance models a scene may pick (docs/model.md, "Rolling resistance").
-ROLLING_MODELS = ("sds", "viscous", None)
+ROLLING_MODELS = _choices("rolling", "sds")
 #: Twisting-resistance models (docs/model.md, "Twisting resistance"); off by default.
-TWISTING_MODELS = ("sds", None)
+TWISTING_MODELS = _choices("twisting", "sds")
 
-# Twisting defaults: Marshall's relations k_tw = k_t a^2 / 2, gamma_tw = gamma_t a^2 / 2,
-# mu_tw = 2 mu a / 3 (J. Comput. Phys. 228, 1541, 2009; LAMMPS's "twisting marshall") for
-# Table 1's k_t, gamma_t, mu at a contact radius a = R / 100 = 1e-5 m, the contact radius
-# sqrt(R* delta_n) of a Table 1 grain carrying the weight of ~20 grains.
-_A_TWIST = 1.0e-5
+#: The contact coefficients, as the laws declare them (:mod:`taichi_dem.laws`): the
+#: ``Material`` fields after density and radius, what a wall's own material contributes.
+CONTACT_COEFFICIENTS = tuple(c.name for c in registry.coefficients())
 
 
-#: The contact coefficients: what a wall's own material contributes, what the kernels read.
-CONTACT_COEFFICIENTS = ("k_n", "gamma_n", "k_t", "gamma_t", "mu", "eta_r", "k_r", "gamma_r", "mu_r",
-                        "k_tw", "gamma_tw", "mu_tw")
+def _with_contact_coefficients(cls):
+    """Add one dataclass field per declared contact coefficient (default from its
+    declaration) to ``cls``, and list them, with units, in its docstring."""
+    lines = []
+    for c in registry.coefficients():
+        cls.__annotations__[c.name] = float
+        setattr(cls, c.name, c.default)
+        bound = "> 0" if c.positive else ">= 0"
+        if c.maximum is not None:
+            bound += f", <= {c.maximum:g}"
+        lines.append(f"        {c.name}: {c.doc} [{c.unit}] ({bound}, default {c.default:.4g}).")
+    cls.__doc__ = cls.__doc__.replace("        {coefficients}\n", "\n".join(lines) + "\n")
+    return cls
 
 
 @dataclasses.dataclass(frozen=True)
+@_with_contact_coefficients
 class Material:
     """Grain material and contact coefficients, SI units, Table 1 defaults.
 
     Attributes:
         density: grain density rho [kg m^-3].
         radius: default grain radius R [m] (particles may override it).
-        k_n: normal spring stiffness [N m^-1].
-        gamma_n: normal dashpot coefficient [kg s^-1].
-        k_t: tangential spring stiffness [N m^-1].
-        gamma_t: tangential dashpot coefficient [kg s^-1].
-        mu: Coulomb friction coefficient [-].
-        eta_r: viscous rolling-resistance coefficient [N m s] (rolling="viscous").
-        k_r: rolling spring stiffness [N m rad^-1] (rolling="sds").
-        gamma_r: rolling dashpot coefficient [N m s rad^-1] (rolling="sds").
-        mu_r: rolling friction coefficient [-] (rolling="sds").
-        k_tw: twisting spring stiffness [N m rad^-1] (twisting="sds").
-        gamma_tw: twisting dashpot coefficient [N m s rad^-1] (twisting="sds").
-        mu_tw: twisting friction length [m]: the twisting torque is capped at
-            ``mu_tw |F_n|`` (twisting="sds").
+        {coefficients}
 
-    Zero is allowed for every coefficient except density, radius and k_n: it
-    switches that term off. The twisting defaults are not Table 1's (the
-    abstract has no twisting law): see docs/model.md, "Twisting resistance".
+    The contact coefficients are those the laws declare (:mod:`taichi_dem.laws`, one
+    module per law); each is validated with the bound its law gives. Zero is allowed
+    for every coefficient not marked > 0: it switches that term off. The twisting
+    defaults are not Table 1's (the abstract has no twisting law): see docs/model.md,
+    "Twisting resistance"; nor are the Hertz ones (docs/model.md, "Hertz normal force").
     A wall given its own material (``PlaneWall(material=...)``) uses its
     contact coefficients only, never its density or radius.
     """
 
     density: float = 2.50e3
     radius: float = 1.00e-3
-    k_n: float = 1.00e4
-    gamma_n: float = 1.00e-3
-    k_t: float = 6.00e3
-    gamma_t: float = 1.00e-3
-    mu: float = 0.5
-    eta_r: float = 2.00e-8
-    k_r: float = 1.00e-6
-    gamma_r: float = 1.00e-8
-    mu_r: float = 5.00e-2
-    k_tw: float = 0.5 * 6.00e3 * _A_TWIST**2           # 3.0e-7
-    gamma_tw: float = 0.5 * 1.00e-3 * _A_TWIST**2      # 5.0e-14
-    mu_tw: float = 2.0 / 3.0 * 0.5 * _A_TWIST          # 3.33e-6
 
     def __post_init__(self):
-        for name in ("density", "radius", "k_n"):
+        for name in ("density", "radius"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
-        for name in CONTACT_COEFFICIENTS[1:]:
-            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
+        for c in registry.coefficients():
+            check = positive if c.positive else non_negative
+            value = check(c.name, getattr(self, c.name))
+            if c.maximum is not None and value > c.maximum:
+                raise ValueError(f"{c.name} must be <= {c.maximum:g}, got {value!r}")
+            object.__setattr__(self, c.name, value)
 
     def mass(self, radius: float | None = None) -> float:
         """Mass [kg] of a grain of the given radius (default: ``self.radius``)."""
@@ -105,6 +106,13 @@ class Effects:
         twisting: ``"sds"`` (spring-dashpot-slider about the contact normal,
             with a ``theta_tw`` history) or ``None`` (the default: the abstract
             has no twisting law).
+        normal: the normal law: ``"linear"`` (eq. 1, ``k_n``, ``gamma_n``; the
+            default) or ``"hertz"`` (``youngs_modulus``, ``poisson_ratio``,
+            ``gamma_hz``; docs/model.md, "Hertz normal force"); the choices are
+            :data:`NORMAL_MODELS`, the laws registered for the slot.
+
+    Each slot's choice names a registered law (:mod:`taichi_dem.laws.registry`);
+    :meth:`law` gives it, and the kernels compile only the laws chosen.
     """
 
     tangential: bool = True
@@ -112,25 +120,53 @@ class Effects:
     gravity: tuple | None = (0.0, 0.0, -9.81)
     limit_damping: bool = True
     twisting: str | None = None
+    normal: str = "linear"
 
     def __post_init__(self):
         if not isinstance(self.tangential, bool):
             raise TypeError(f"tangential must be True or False, got {self.tangential!r}")
         if not isinstance(self.limit_damping, bool):
             raise TypeError(f"limit_damping must be True or False, got {self.limit_damping!r}")
-        if self.rolling not in ROLLING_MODELS:
-            raise ValueError(
-                f"rolling must be one of {ROLLING_MODELS}, got {self.rolling!r}")
-        if self.twisting not in TWISTING_MODELS:
-            raise ValueError(
-                f"twisting must be one of {TWISTING_MODELS}, got {self.twisting!r}")
+        for slot, allowed in (("normal", NORMAL_MODELS), ("rolling", ROLLING_MODELS),
+                              ("twisting", TWISTING_MODELS)):
+            value = getattr(self, slot)
+            if not (value is None or isinstance(value, str)) or value not in allowed:
+                raise ValueError(f"{slot} must be one of {allowed}, got {value!r}")
         if self.gravity is not None:
             object.__setattr__(self, "gravity", finite_vector("gravity", self.gravity))
+
+    def choice(self, slot: str):
+        """The name of the law chosen for ``slot`` (``tangential=True`` is ``"linear"``)."""
+        if slot == "tangential":
+            return "linear" if self.tangential else None
+        return getattr(self, slot)
+
+    def law(self, slot: str) -> registry.SubModel:
+        """The registered law chosen for ``slot`` (its ``response`` is ``None`` when off)."""
+        return registry.law(slot, self.choice(slot))
+
+    def on(self, slot: str) -> bool:
+        """True when ``slot`` is switched on (its law is compiled in)."""
+        return self.law(slot).response is not None
+
+    def laws(self) -> tuple:
+        """The chosen law of every slot, in slot order."""
+        return tuple(self.law(slot) for slot in registry.SLOTS)
+
+    def coefficient_names(self) -> tuple:
+        """Members of the coefficient struct the chosen laws read, each once, in slot order."""
+        names = {}
+        for model in self.laws():
+            names.update(dict.fromkeys(model.device_names()))
+        return tuple(names)
+
+    def _keeps(self, history: str) -> bool:
+        return any(h.name == history for model in self.laws() for h in model.histories)
 
     @property
     def rolling_history(self) -> bool:
         """True when contacts carry a rolling-spring history ``theta_r``."""
-        return self.rolling == "sds"
+        return self._keeps("theta_r")
 
     @property
     def rolling_viscous(self) -> bool:
@@ -140,7 +176,7 @@ class Effects:
     @property
     def twisting_history(self) -> bool:
         """True when contacts carry a twisting-spring history ``theta_tw``."""
-        return self.twisting == "sds"
+        return self._keeps("theta_tw")
 
     @property
     def has_gravity(self) -> bool:

@@ -22,10 +22,12 @@ costs about one rebuild.
 """
 import numpy as np
 
-# how each pair history changes when the pair's two grains swap roles (i <-> j):
-# xi_t and theta_r follow the relative motion of i against j (negated), theta_tw
-# the relative spin about the normal, whose two factors both change sign (kept)
-SWAP_SIGN = {"xi_t": -1.0, "theta_r": -1.0, "theta_tw": 1.0}
+from .laws import registry
+
+# how each pair history changes when the pair's two grains swap roles (i <-> j), as each
+# law declares it: xi_t and theta_r follow the relative motion of i against j (negated),
+# theta_tw the relative spin about the normal, whose two factors both change sign (kept)
+SWAP_SIGN = {h.name: h.swap_sign for h in registry.histories()}
 
 
 def cell_order(position: np.ndarray, cell_size: float, periodic=(False, False, False)) -> np.ndarray:

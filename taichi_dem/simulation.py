@@ -82,7 +82,7 @@ class Simulation:
         self.material = material
         self.effects = effects
         self.precision = choice("precision", precision, tuple(PRECISIONS))
-        self.dt = timestep.check_dt(timestep.dt_fraction(material, 50.0) if dt is None else dt,
+        self.dt = timestep.check_dt(timestep.dt_fraction(material, 50.0, effects=effects) if dt is None else dt,
                                     material, effects)
         parse_periodic(periodic)  # validate now, allocate later
         self.periodic_spec = None if periodic is None else dict(periodic)
@@ -214,7 +214,7 @@ class Simulation:
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
         g = self._group = FieldGroup()
         self.state = ParticleState(g, n, self.real)
-        self._coefs = CoefficientTable(self.material, self.walls)
+        self._coefs = CoefficientTable(self.material, self.walls, self.effects)
         self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, self._coefs.wall_rows)
         self._drum_order = self.drums.order()
         self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)

@@ -53,14 +53,15 @@ def head_on(material: Material | None = None, effects: Effects | None = None, sp
             dt: float | None = None, precision: str = "f64", origin=(0.0, 0.0, 0.0)) -> CollisionResult:
     """Collide two equal grains head-on at relative speed ``speed`` [m/s] along x.
 
-    Gravity is switched off; ``dt`` defaults to ``t_c / 50``. The grains start
-    a few steps apart, centred on ``origin``.
+    Gravity is switched off; ``dt`` defaults to ``t_c / 50`` (t_c of the effects' normal
+    law; for Hertz at ``material.impact_speed``). The grains start a few steps apart,
+    centred on ``origin``.
     """
     material = Material() if material is None else material
     effects = dataclasses.replace(Effects() if effects is None else effects, gravity=None)
     if dt is None:
-        dt = timestep.dt_fraction(material, 50.0)
-    t_c = timestep.contact_time(material)
+        dt = timestep.dt_fraction(material, 50.0, effects=effects)
+    t_c = timestep.contact_time(material, effects=effects, speed=speed)
     r = material.radius
     sim = Simulation(material, effects, dt=dt, precision=precision)
     position, velocity = head_on_start(material, speed, dt)
@@ -120,7 +121,7 @@ def wall_impact(material: Material | None = None, effects: Effects | None = None
     material = Material() if material is None else material
     effects = dataclasses.replace(Effects(rolling=None) if effects is None else effects, gravity=None)
     if dt is None:
-        dt = timestep.dt_fraction(material, 50.0)
+        dt = timestep.dt_fraction(material, 50.0, effects=effects)
     a = math.radians(angle_deg)
     v = speed * np.array([math.sin(a), 0.0, -math.cos(a)])
     sim = Simulation(material, effects, dt=dt, precision=precision)
@@ -128,8 +129,12 @@ def wall_impact(material: Material | None = None, effects: Effects | None = None
     sim.add_wall(PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material=wall_material))
     r = material.radius
     sim.add_particles([[0.0, 0.0, r - 2.5 * dt * v[2]]], velocity=[v])
-    k_n = (material if wall_material is None else wall_material).k_n
-    t_wall = math.pi * math.sqrt(material.mass() / k_n)
+    if effects.normal == "linear":
+        # the undamped duration, as always here (the step count of earlier runs)
+        t_wall = math.pi * math.sqrt(material.mass() / (material if wall_material is None else wall_material).k_n)
+    else:
+        t_wall = timestep.wall_contact_time(material, wall_material, effects=effects,
+                                            speed=speed * math.cos(a))
     steps = int(math.ceil(2.5 * t_wall / dt))
     for k in range(steps):
         sim.step(1)
@@ -141,10 +146,9 @@ def wall_impact(material: Material | None = None, effects: Effects | None = None
                             steps=sim.steps)
 
 
-def wall_restitution(material: Material, wall_material: Material | None = None) -> float:
-    """Restitution of the literal eq. (1) of a grain of ``material`` against a wall (partner
-    mass infinite: m* = m) whose coefficients are ``wall_material``'s (default: the grain's)."""
-    m = material.mass()
-    wall = material if wall_material is None else wall_material
-    zeta = wall.gamma_n / (2.0 * math.sqrt(m * wall.k_n))
-    return math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
+def wall_restitution(material: Material, wall_material: Material | None = None,
+                     effects: Effects | None = None) -> float:
+    """Restitution of the literal normal law of a grain of ``material`` against a wall
+    (partner mass infinite: m* = m) whose coefficients are ``wall_material``'s (default: the
+    grain's), under ``effects``'s normal law (default linear)."""
+    return timestep.wall_restitution(material, wall_material, effects=effects)

@@ -30,13 +30,15 @@ import math
 import taichi as ti
 
 from ..fields import FieldGroup
+from ..laws import registry
 
 
 @ti.data_oriented
 class ContactPool:
     """Half lists of fixed ``capacity`` per grain, with history and load fields."""
 
-    HISTORIES = ("xi_t", "theta_r", "theta_tw")     # per-slot history fields (None when off)
+    # per-slot history fields (None when off), as the laws declare them: xi_t, theta_r, theta_tw
+    HISTORIES = tuple(h.name for h in registry.histories())
 
     def __init__(self, n: int, capacity: int, real, effects):
         self.n = n

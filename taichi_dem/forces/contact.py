@@ -1,16 +1,13 @@
 """The laws of one contact combined: ``contact_response``.
 
-It applies the normal, tangential, rolling and twisting laws that the scene's
-effects switch on (the others are compiled out), for a grain pair
-(:mod:`taichi_dem.forces.pairs`) or a grain and a wall surface
-(:mod:`taichi_dem.forces.walls`) alike.
+It applies the law that the scene's effects choose for each slot (normal,
+tangential, rolling, twisting; :mod:`taichi_dem.laws.registry`), calling each
+law's ``response`` (a ``ti.func`` of the slot's signature) picked at compile
+time; a slot that is off is compiled out. The same code serves a grain pair
+(:mod:`taichi_dem.forces.pairs`) and a grain and a wall surface
+(:mod:`taichi_dem.forces.walls`).
 """
 import taichi as ti
-
-from ..laws.normal import normal_force
-from ..laws.rolling import bending, rolling_torque_sds, rolling_torque_viscous
-from ..laws.tangential import sliding_velocity, tangential_force
-from ..laws.twisting import twisting_torque_sds
 
 
 @ti.func
@@ -34,25 +31,20 @@ def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, th
         (its negative on the partner); xi_t; theta_r; theta_tw.
     """
     v_n = v_ij.dot(n)
-    f_n = normal_force(delta, v_n, c.k_n, c.gamma_n, fx.limit_damping)
+    f_n = ti.static(fx.law("normal").response)(delta, v_n, r_star, c, fx.limit_damping)
     f_n_abs = ti.abs(f_n)
     force = f_n * n
     lever = n * 0
     roll = n * 0
-    if ti.static(fx.tangential):
-        v_t = sliding_velocity(v_ij, v_n, n, spin_i, spin_j)
-        f_t, xi_t = tangential_force(xi_t, v_t, n, f_n_abs, c.k_t, c.gamma_t, c.mu, c.dt)
+    if ti.static(fx.on("tangential")):
+        f_t, xi_t = ti.static(fx.law("tangential").response)(xi_t, v_ij, v_n, n, spin_i, spin_j, f_n_abs, c)
         force += f_t
         lever = -n.cross(f_t)
     # rolling resists the bending part of the relative rotation, twisting its part about n
-    if ti.static(fx.rolling_history):
-        roll, theta_r = rolling_torque_sds(theta_r, bending(omega_rel, n), n, f_n_abs, r_star,
-                                           c.k_r, c.gamma_r, c.mu_r, c.dt)
-    elif ti.static(fx.rolling_viscous):
-        roll = rolling_torque_viscous(bending(omega_rel, n), c.eta_r)
-    if ti.static(fx.twisting_history):
-        moment, theta_tw = twisting_torque_sds(theta_tw, omega_rel.dot(n), f_n_abs,
-                                               c.k_tw, c.gamma_tw, c.mu_tw, c.dt)
+    if ti.static(fx.on("rolling")):
+        roll, theta_r = ti.static(fx.law("rolling").response)(theta_r, omega_rel, n, f_n_abs, r_star, c)
+    if ti.static(fx.on("twisting")):
+        moment, theta_tw = ti.static(fx.law("twisting").response)(theta_tw, omega_rel, n, f_n_abs, c)
         roll += moment * n
     return force, lever, roll, xi_t, theta_r, theta_tw
 

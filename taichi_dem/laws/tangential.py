@@ -1,10 +1,13 @@
 """Tangential force, eqs. (2)-(4): Cundall-Strack spring-dashpot with Coulomb cap.
 
-History: ``xi_t`` (vec3, m), the tangential spring elongation, one per contact.
-The sign of eq. (4) is the corrected one of docs/model.md: the capped force keeps the
-direction of the trial force.
+``Effects(tangential=True)`` is the ``"linear"`` choice of the tangential slot; ``False``
+switches the slot off. History: ``xi_t`` (vec3, m), the tangential spring elongation,
+one per contact. The sign of eq. (4) is the corrected one of docs/model.md: the capped
+force keeps the direction of the trial force.
 """
 import taichi as ti
+
+from .registry import Coefficient, History, SubModel, register
 
 
 @ti.func
@@ -50,3 +53,28 @@ def tangential_force(xi_t, v_t, n, f_n_abs, k_t, gamma_t, mu, dt):
         if k_t > 0:
             xi = -(f_t + gamma_t * v_t) / k_t
     return f_t, xi
+
+
+@ti.func
+def response(xi_t, v_ij, v_n, n, spin_i, spin_j, f_n_abs, c):
+    """The tangential slot's signature: eqs. (2)-(4) with the row's coefficients."""
+    v_t = sliding_velocity(v_ij, v_n, n, spin_i, spin_j)
+    return tangential_force(xi_t, v_t, n, f_n_abs, c.k_t, c.gamma_t, c.mu, c.dt)
+
+
+def _stability(pair):
+    """Tangential spring coupled to rotation: ``w^2 = k_t (1/m_i + 1/m_j + R_i^2/I_i +
+    R_j^2/I_j)``, ``c = gamma_t (same sum)``."""
+    return pair.partner.k_t * pair.mobility, pair.partner.gamma_t * pair.mobility
+
+
+LINEAR = register(SubModel(
+    slot="tangential", name="linear", summary="Cundall-Strack spring-dashpot, Coulomb cap (eqs. 2-4)",
+    coefficients=(
+        Coefficient("k_t", "N m^-1", 6.00e3, "tangential spring stiffness"),
+        Coefficient("gamma_t", "kg s^-1", 1.00e-3, "tangential dashpot coefficient"),
+        Coefficient("mu", "-", 0.5, "Coulomb friction coefficient"),
+    ),
+    histories=(History("xi_t", 3, "m", -1.0),),
+    response=response, stability=_stability))
+OFF = register(SubModel(slot="tangential", name=None, summary="no tangential force"))
