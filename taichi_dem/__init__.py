@@ -15,13 +15,13 @@ import os
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
 
 from .backend import ensure_initialized, init
-from .material import ROLLING_MODELS, Effects, Material
+from .material import NORMAL_MODELS, ROLLING_MODELS, Effects, Material
 from .simulation import NonFiniteStateError, Simulation
 from .timestep import contact_time, critical_dt, dt_fraction, restitution
 from .walls import Drum, PlaneWall
 
 __all__ = [
-    "Drum", "Effects", "Material", "NonFiniteStateError", "PlaneWall", "ROLLING_MODELS",
+    "Drum", "Effects", "Material", "NORMAL_MODELS", "NonFiniteStateError", "PlaneWall", "ROLLING_MODELS",
     "Simulation", "contact_time", "critical_dt", "dt_fraction", "ensure_initialized", "init",
     "restitution",
 ]

@@ -14,6 +14,7 @@ import pytest
 import taichi as ti
 
 import taichi_dem as td
+from helpers import lattice_cluster
 from taichi_dem.analysis.collision import head_on
 from taichi_dem.laws import registry
 from taichi_dem.laws.hertz import hertz_normal_force
@@ -225,3 +226,24 @@ def test_registry_derives_the_names_and_refuses_clashes():
             slot="normal", name="other", response=lambda: None,
             coefficients=(registry.Coefficient("k_n", "N m^-1", 1.0, "clash"),)))
     assert registry.choices("normal") == ("linear", "hertz")
+
+
+def test_hertz_run_with_a_wall_material_resumes_bit_for_bit(tmp_path):
+    """Effects(normal="hertz") and the Hertz coefficients survive a checkpoint, and the wall's
+    mixed E* is rebuilt from both materials on load."""
+    mat = td.Material(gamma_hz=30.0, youngs_modulus=5e7)
+    fx = td.Effects(normal="hertz")
+    a = td.Simulation(mat, fx)
+    a.add_wall(td.PlaneWall(point=(0, 0, -0.00305), normal=(0, 0, 1),
+                            material=td.Material(youngs_modulus=4e8, poisson_ratio=0.2)))
+    pos, vel, spin = lattice_cluster(3, mat.radius, spacing_factor=2.1, speed=0.3, seed=2)
+    a.add_particles(pos, velocity=vel, angular_velocity=spin)
+    a.step(300)
+    a.save(str(tmp_path / "h.npz"))
+    a.step(300)
+    b = td.Simulation.load(str(tmp_path / "h.npz"))
+    assert b.effects.normal == "hertz" and b.material == mat
+    b.step(300)
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(a.snapshot()[key], b.snapshot()[key])
+    assert a.touching_pairs() > 0
