@@ -84,7 +84,7 @@ class Simulation:
         self.material = material
         self.effects = effects
         self.precision = choice("precision", precision, tuple(PRECISIONS))
-        self.dt = timestep.check_dt(timestep.dt_fraction(material, 50.0) if dt is None else dt,
+        self.dt = timestep.check_dt(timestep.dt_fraction(material, 50.0, effects=effects) if dt is None else dt,
                                     material, effects)
         parse_periodic(periodic)  # validate now, allocate later
         self.periodic_spec = None if periodic is None else dict(periodic)
@@ -216,7 +216,7 @@ class Simulation:
         self.real = PRECISIONS[self.precision]
         self._on_cpu = backend.on_cpu()
         workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
-        self._coefs = CoefficientTable(self.material, self.walls)
+        self._coefs = CoefficientTable(self.material, self.walls, self.effects)
         # the meshes' fields first, in trees of their own (written as they are made)
         self._mesh_walls = [k for k, w in enumerate(self.walls) if isinstance(w, MeshWall)]
         self._meshes = MeshSet([self.walls[k] for k in self._mesh_walls], cell_size, self.real,

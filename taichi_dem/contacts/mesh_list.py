@@ -21,13 +21,14 @@ import taichi as ti
 
 from ..fields import FieldGroup
 from ..mesh_geometry import N_FEATURES_PER_FACE
+from .pool import ContactPool
 
 
 @ti.data_oriented
 class MeshContactList:
     """Per grain, up to ``capacity`` features of one mesh, with their contact histories."""
 
-    HISTORIES = ("xi_t", "theta_r", "theta_tw")
+    HISTORIES = ContactPool.HISTORIES      # as the laws declare them
 
     def __init__(self, n: int, capacity: int, real, effects):
         self.n = n
