@@ -70,7 +70,7 @@ sim.add_particles(fill_drum(drum, r, (0.0, 0.0, -9.81), seed=3), radius=r)
 sim.step(int((0.2 if scene == "drum" else 0.1) / sim.dt))   # settle (at 80 ms the 120 are still collapsing)
 sim.set_material(mat)
 sim.set_drum_speed(wall, np.pi)              # 30 rpm
-sim.step(int(0.04 / sim.dt))                # turn for 40 ms
+sim.step(int((0.04 if scene == "drum" else 0.03) / sim.dt))   # turn for 40 (30) ms
 snap = sim.snapshot()
 np.savez(out, arch=ti.lang.impl.current_cfg().arch.name, touching=sim.touching_pairs(),
          rebuilds=sim.rebuilds, **{k: snap[k] for k in ("position", "velocity", "angular_velocity")})

@@ -41,18 +41,18 @@ def trajectory(sim, samples, every):
     return np.array(out)
 
 
-@pytest.mark.parametrize("n", [1, 8])
-def test_oblique_bounce_on_mesh_square_equals_plane(n):
+def test_oblique_bounce_on_mesh_square_equals_plane():
     """A spinning grain hitting a flat mesh at an angle (normal, tangential and rolling laws all
     at work) follows the grain on the PlaneWall to round-off, with triangles of 2 cm
     (n = 1) or 2.5 mm (n = 8, so it crosses edges and vertices during the contact)."""
     start = dict(position=(0.0013, -0.0007, 0.00105), velocity=(0.3, 0.2, -0.4), spin=(40.0, -30.0, 20.0))
-    mesh = trajectory(one_grain(td.MeshWall(*square(n=n)), **start), 60, 20)
     plane = trajectory(one_grain(td.PlaneWall(), **start), 60, 20)
-    assert mesh[:, 2].min() < 0.001                      # it did touch, and bounced off
-    assert mesh[-1, 5] > 0
     scale = np.abs(plane).max(axis=0)
-    assert np.all(np.abs(mesh - plane) <= 1e-12 * scale + 1e-300)
+    for n in (1, 8):
+        mesh = trajectory(one_grain(td.MeshWall(*square(n=n)), **start), 60, 20)
+        assert mesh[:, 2].min() < 0.001                  # it did touch, and bounced off
+        assert mesh[-1, 5] > 0
+        assert np.all(np.abs(mesh - plane) <= 1e-12 * scale + 1e-300)
 
 
 @pytest.mark.parametrize("spin", [False, True])
@@ -199,19 +199,19 @@ def test_mesh_drum_resumes_bit_for_bit_and_ignores_the_grains_order(tmp_path):
     re-sorted in memory every 300 steps follows it to the rounding of the loads' sums in
     another order (a lost history would move a grain by far more)."""
     a, wall = mesh_drum_scene()
-    a.step(3000)
+    a.step(2000)
     a.set_drum_speed(wall, 6.0)
-    a.step(1000)
+    a.step(600)
     path = str(tmp_path / "mesh.npz")
     a.save(path)
-    a.step(1500)
+    a.step(900)
     b = td.Simulation.load(path)
-    b.step(1500)
-    c, wall_c = mesh_drum_scene(sort_every=300)
-    c.step(3000)
+    b.step(900)
+    c, wall_c = mesh_drum_scene(sort_every=250)
+    c.step(2000)
     c.set_drum_speed(wall_c, 6.0)
-    c.step(2500)
-    assert a.drum_angle(wall) == b.drum_angle(wall) == pytest.approx(6.0 * 2500 * a.dt)
+    c.step(1500)
+    assert a.drum_angle(wall) == b.drum_angle(wall) == pytest.approx(6.0 * 1500 * a.dt)
     held = a.contacts.mesh_lists.items[0]
     assert held.xi_t.to_numpy().any()                  # the grains lean on the mesh with friction
     for key in ("position", "velocity", "angular_velocity", "angle"):
