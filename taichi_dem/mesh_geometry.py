@@ -13,6 +13,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from .contacts.grid import hash_cell
 from .fields import FieldGroup
 from .mesh_topology import topology, triangle_grid
 
@@ -137,9 +138,7 @@ class MeshGeometry:
 
     @ti.func
     def hash(self, cell):
-        h = (ti.cast(cell[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(cell[1], ti.u32) * ti.u32(19349663)) \
-            ^ (ti.cast(cell[2], ti.u32) * ti.u32(83492791))
-        return ti.cast(h & ti.u32(self.n_buckets - 1), ti.i32)
+        return hash_cell(cell, self.n_buckets)
 
     # ------------------------------------------------------------ features
     @ti.func

@@ -24,6 +24,15 @@ from ..fields import FieldGroup
 SCAN_BLOCK = 1024  # buckets per block of the two-level prefix sum
 
 
+@ti.func
+def hash_cell(c, n_buckets: ti.template()):
+    """The bucket of integer cell ``c`` in a table of ``n_buckets`` (a power of 2); the mesh
+    grids use it too (and ``mesh_topology.hash_cells`` on the host)."""
+    h = (ti.cast(c[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(c[1], ti.u32) * ti.u32(19349663)) \
+        ^ (ti.cast(c[2], ti.u32) * ti.u32(83492791))
+    return ti.cast(h & ti.u32(n_buckets - 1), ti.i32)
+
+
 @ti.data_oriented
 class HashGrid:
     """Bucket arrays of the counting sort for ``n`` grains."""
@@ -75,9 +84,7 @@ class HashGrid:
 
     @ti.func
     def hash(self, c):
-        h = (ti.cast(c[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(c[1], ti.u32) * ti.u32(19349663)) \
-            ^ (ti.cast(c[2], ti.u32) * ti.u32(83492791))
-        return ti.cast(h & ti.u32(self.n_buckets - 1), ti.i32)
+        return hash_cell(c, self.n_buckets)
 
     @ti.func
     def wrap_cell(self, c):
