@@ -1,4 +1,4 @@
-"""The drums' rotation on the host: each drum's speed and the angle it has turned through.
+"""The drums' and mesh walls' rotation on the host: each one's speed and the angle it has turned through.
 
 A drum turns at a constant angular velocity between speed changes, so its
 angle is kept as (angle [rad], step) at the last change plus speed x dt x the
@@ -20,7 +20,8 @@ class DrumMotion:
 
     def check(self, wall):
         if wall not in self.speeds:
-            raise ValueError(f"wall must be the index of a Drum, one of {sorted(self.speeds)}, got {wall!r}")
+            raise ValueError(f"wall must be the index of a Drum or MeshWall, one of {sorted(self.speeds)}, "
+                             f"got {wall!r}")
 
     def set_speed(self, wall: int, angular_velocity, step: int, dt: float) -> float:
         """Change drum ``wall``'s speed at ``step``; return the new speed (validated)."""
@@ -35,7 +36,3 @@ class DrumMotion:
         self.check(wall)
         angle, since = self.turns[wall]
         return angle + self.speeds[wall] * dt * (step - since)
-
-    def order(self) -> dict:
-        """Wall index -> the drum's index among the drums (as the wall set numbers them)."""
-        return {k: m for m, k in enumerate(sorted(self.speeds))}

@@ -68,7 +68,8 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     grain lies strictly inside the period even after the jitter.
 
     ``avoid``: a :class:`~taichi_dem.MeshWall` inside the drum (lifters, say): sites
-    closer to it than ``1.02 R_max`` are left empty.
+    closer to it than ``1.02 R_max``, or inside its solid when it is closed
+    (``mesh_topology.enclosed``), are left empty.
     Raises ``ValueError`` when the grains do not fit.
     """
     grain_radius = np.asarray(grain_radius, float)
@@ -100,11 +101,11 @@ def fill_drum(drum: Drum, grain_radius, gravity=(0.0, 0.0, -9.81), seed: int = 0
     sites = np.stack([hh[inside], vv[inside], aa[inside]], axis=1)
     centre = np.asarray(drum.center, float)
     if avoid is not None:
-        from .mesh_topology import distance_to_mesh
+        from .mesh_topology import distance_to_mesh, enclosed
         world = centre + sites[:, 0:1] * horizontal + sites[:, 1:2] * up + sites[:, 2:3] * axis
         at = np.asarray(avoid.center)
         gap = distance_to_mesh(world - at, avoid.vertices - at, avoid.faces, spacing)
-        sites = sites[gap >= 1.02 * r_max]
+        sites = sites[(gap >= 1.02 * r_max) & ~enclosed(world - at, avoid.vertices - at, avoid.faces)]
     if len(sites) < n:
         raise ValueError(f"{n} grains do not fit in the drum (room for {len(sites)} on the filling "
                          f"lattice); lower fill_fraction or the grain radius")

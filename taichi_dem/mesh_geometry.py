@@ -107,7 +107,7 @@ class MeshGeometry:
             "entry_cell": (vector(ti.i32, (len(grid["entry_face"]),)), grid["entry_cell"]),
             "large_face": (scalar(ti.i32, (len(grid["large"]),)), grid["large"]),
         }
-        self.n_large = len(grid["large"])
+        self.n_large = len(grid["large"])           # faces left out of the grid
         for name, (field, values) in arrays.items():
             setattr(self, name, field)
             kind = dtype if field.dtype in (ti.f32, ti.f64) else np.int32
@@ -115,7 +115,6 @@ class MeshGeometry:
             if len(values) == 0:                 # an empty list is a field of one unused entry
                 values = np.zeros((1,) + values.shape[1:], dtype=kind)
             field.from_numpy(values)
-        self.grid_entries = len(grid["entry_face"])
 
     def _own(self, declare):
         """``declare`` (``FieldGroup.vector`` or ``.scalar``) making each field in a tree of its own."""

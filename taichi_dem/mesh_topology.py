@@ -66,49 +66,54 @@ def point_triangle_distance(p, a, b, c):
 
 
 def hash_cells(cells: np.ndarray, n_buckets: int) -> np.ndarray:
-    """The bucket of integer cells (M, 3): the same hash as the device's (``TriangleGrid``)."""
+    """The bucket of integer cells (M, 3): the device's ``contacts.grid.hash_cell``."""
     c = cells.astype(np.int64).astype(np.uint32)
     h = (c[:, 0] * np.uint32(73856093)) ^ (c[:, 1] * np.uint32(19349663)) ^ (c[:, 2] * np.uint32(83492791))
     return (h & np.uint32(n_buckets - 1)).astype(np.int64)
 
 
-def _split(tri: np.ndarray) -> np.ndarray:
-    """Each triangle (M, 3, 3) cut into four at its edge midpoints: (4 M, 3, 3)."""
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    ab, bc, ca = 0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a)
-    return np.stack([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))],
-                    1).reshape(-1, 3, 3)
+def _longest(tri: np.ndarray) -> np.ndarray:
+    return np.max(np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2), axis=1)
+
+
+def _bisect(tri: np.ndarray) -> np.ndarray:
+    """Each triangle (M, 3, 3) cut in two at the midpoint of its longest edge: (2 M, 3, 3)."""
+    k = np.argmax(np.linalg.norm(tri - tri[:, [1, 2, 0]], axis=2), axis=1)   # edge k: corner k to k+1
+    rows = np.arange(len(tri))
+    a, b, c = tri[rows, k], tri[rows, (k + 1) % 3], tri[rows, (k + 2) % 3]
+    m = 0.5 * (a + b)
+    return np.concatenate([np.stack([a, m, c], 1), np.stack([m, b, c], 1)])
 
 
 def triangle_cells(x: np.ndarray, faces: np.ndarray, cell: float) -> tuple:
     """Every (face, cell) with the cube of side ``cell`` [m] touching the face.
 
     The grid is sized from the grains (``cell`` = 2 R_max + skin), not from the
-    triangles: a triangle larger than a cell is cut into pieces no longer than a
-    cell (so it lists about its area / cell^2 cells, never its bounding box's
-    volume), and each piece lists the cubes of its bounding box (at most 8) whose
-    centre is within the half diagonal of the piece: a superset of the cubes
-    the triangle crosses. Returns ``(face (M,), cells (M, 3))``, each pair once.
+    triangles: a triangle longer than a cell is halved at its longest edge until
+    every piece is no longer than a cell (so it lists about its area / cell^2 plus
+    its length / cell cells, never its bounding box's volume), and each piece lists
+    the cubes of its bounding box (at most 8) whose centre is within the half
+    diagonal of the piece: a superset of the cubes the triangle crosses. Returns
+    ``(face (M,), cells (M, 3))``, each pair once.
     """
-    corners = x[faces]
-    longest = np.max(np.linalg.norm(corners - corners[:, [1, 2, 0]], axis=2), axis=1)
-    cuts = np.ceil(np.log2(np.maximum(longest / cell, 1.0))).astype(np.int64)
     offsets = np.array([[i, j, k] for i in range(2) for j in range(2) for k in range(2)])
     face_ids, cell_list = [], []
-    for level in np.unique(cuts):
-        ids = np.flatnonzero(cuts == level)
-        for part in np.array_split(ids, max(1, len(ids) * 4**int(level) // (1 << 18))):
-            pieces, owner = corners[part], part
-            for _ in range(int(level)):
-                pieces, owner = _split(pieces), np.repeat(owner, 4)
-            lo = np.floor(pieces.min(axis=1) / cell).astype(np.int64)
-            hi = np.floor(pieces.max(axis=1) / cell).astype(np.int64)
+    pieces, owner = x[faces], np.arange(len(faces))
+    while len(pieces):
+        # pieces no longer than a cell list their cells; the others are halved again
+        short = _longest(pieces) <= cell
+        done, own = pieces[short], owner[short]
+        pieces, owner = _bisect(pieces[~short]), np.tile(owner[~short], 2)
+        for part in np.array_split(np.arange(len(done)), max(1, len(done) // (1 << 18))):
+            tri, f_part = done[part], own[part]
+            lo = np.floor(tri.min(axis=1) / cell).astype(np.int64)
+            hi = np.floor(tri.max(axis=1) / cell).astype(np.int64)
             cells = (lo[:, None, :] + offsets[None]).reshape(-1, 3)
-            f = np.repeat(owner, 8)
-            tri = np.repeat(pieces, 8, axis=0)
+            f = np.repeat(f_part, 8)
+            tri8 = np.repeat(tri, 8, axis=0)
             keep = np.all(cells <= np.repeat(hi, 8, axis=0), axis=1)
             centre = (cells + 0.5) * cell
-            keep &= point_triangle_distance(centre, tri[:, 0], tri[:, 1], tri[:, 2]) <= 0.5 * math.sqrt(3) * cell
+            keep &= point_triangle_distance(centre, tri8[:, 0], tri8[:, 1], tri8[:, 2]) <= 0.5 * math.sqrt(3) * cell
             face_ids.append(f[keep])
             cell_list.append(cells[keep])
     pairs = np.unique(np.column_stack([np.concatenate(face_ids), np.concatenate(cell_list)]), axis=0)
@@ -121,10 +126,11 @@ LARGE_FACE_CELLS = 4096
 
 
 def large_faces(x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
-    """The faces whose area covers more than ``LARGE_FACE_CELLS`` cells of side ``cell``."""
+    """The faces that would cross more than about ``LARGE_FACE_CELLS`` cells of side ``cell``
+    (area / cell^2 + longest edge / cell)."""
     corners = x[faces]
     area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
-    return area > LARGE_FACE_CELLS * cell * cell
+    return area / cell**2 + _longest(corners) / cell > LARGE_FACE_CELLS
 
 
 def triangle_grid(x: np.ndarray, faces: np.ndarray, cell: float) -> dict:
@@ -179,3 +185,28 @@ def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell:
             d = point_triangle_distance(points[point], x[f[:, 0]], x[f[:, 1]], x[f[:, 2]])
             np.minimum.at(best, point, np.where(d <= cell, d, np.inf))
     return best
+
+
+def enclosed(points: np.ndarray, x: np.ndarray, faces: np.ndarray, chunk: int = 1 << 22) -> np.ndarray:
+    """For a closed mesh (every edge on two faces), the points (P, 3) inside its solid, taking
+    the right-hand normals to point into the grains' space: where the winding number
+    (the faces' solid angles over 4 pi, Van Oosterom and Strackee 1983) is 1 for a mesh of
+    positive volume (an obstacle, lifter bars alone), or is 0 inside a mesh of negative volume
+    (a drum with inward normals: its grain space has -1, a bar inside it 0, the outside 0).
+    An open mesh encloses nothing: all False."""
+    top = topology(x, faces)
+    if np.any(np.diff(top["edge_face_start"]) != 2):
+        return np.zeros(len(points), dtype=bool)
+    corners = x[faces]
+    volume = np.einsum("ij,ij->i", corners[:, 0], np.cross(corners[:, 1], corners[:, 2])).sum() / 6.0
+    winding = np.zeros(len(points))
+    step = max(1, chunk // len(faces))
+    for s in range(0, len(points), step):
+        p = points[s:s + step, None, None, :]
+        a, b, c = (corners[None, :, k, :] - p[:, :, 0, :] for k in range(3))
+        la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+        det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+        den = la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc + np.einsum("pfi,pfi->pf", a, c) * lb \
+            + np.einsum("pfi,pfi->pf", b, c) * la
+        winding[s:s + step] = 2.0 * np.arctan2(det, den).sum(axis=1) / (4.0 * math.pi)
+    return winding > 0.5 if volume > 0 else winding > -0.5

@@ -25,30 +25,15 @@ from ._validate import finite_vector, real, unit_vector
 from .material import Material
 
 
-def _check_arrays(vertices, faces):
-    try:
-        v = np.array(vertices, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError("vertices must be an array of numbers of shape (V, 3) [m]") from None
-    if v.ndim != 2 or v.shape[1] != 3 or len(v) < 3:
-        raise ValueError(f"vertices must have shape (V, 3) with V >= 3, got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError("vertices must be finite")
-    f = np.asarray(faces)
-    if f.ndim != 2 or f.shape[1] != 3 or len(f) < 1:
-        raise ValueError(f"faces must have shape (F, 3) with F >= 1, got {f.shape}")
-    if not np.issubdtype(f.dtype, np.integer):
-        if not (np.issubdtype(f.dtype, np.floating) and np.all(f == np.round(f))):
-            raise TypeError("faces must hold integer vertex indices")
-    f = f.astype(np.int64)
-    if f.min() < 0 or f.max() >= len(v):
-        raise ValueError(f"faces index vertices 0..{len(v) - 1}, got {f.min()}..{f.max()}")
-    area2 = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
-    scale = np.ptp(v, axis=0).max()
-    bad = np.flatnonzero(area2 <= 1e-12 * scale * scale)
-    if len(bad):
-        raise ValueError(f"faces has {len(bad)} degenerate (zero-area) triangles, e.g. face {bad[0]} "
-                         f"= {f[bad[0]].tolist()}")
+def _merged(vertices, faces):
+    """The mesh checked (``mesh_files.check_mesh``), with exactly coincident vertices merged:
+    a triangle soup (every face its own corners, as STL stores them) becomes a surface whose
+    shared edges are felt once."""
+    from .mesh_files import check_mesh
+    v, f = check_mesh(vertices, faces)
+    unique, inverse = np.unique(v, axis=0, return_inverse=True)
+    if len(unique) < len(v):
+        v, f = check_mesh(unique, inverse.reshape(-1)[f])
     return v, f
 
 
@@ -58,9 +43,12 @@ class MeshWall:
 
     Attributes:
         vertices: (V, 3) vertex positions [m] at the start.
-        faces: (F, 3) vertex indices of each triangle; a face's normal, for the
-            renderer and for nothing else, follows the right-hand rule. Both sides
-            of a face push grains away.
+        faces: (F, 3) vertex indices of each triangle. Both sides of a face push
+            grains away; the right-hand normals matter only to the start-up check of
+            a closed mesh, which takes them to point into the grains' space (a drum's
+            inwards, a lifter's or an obstacle's outwards). Exactly coincident vertices
+            are merged; the mesh must be conforming (no T-junctions: an edge ending
+            in the middle of another is a boundary, felt as one).
         center: a point of the rotation axis [m].
         axis: direction of the axis (normalised); rotation is right-handed about it.
         angular_velocity: Omega [rad/s] (change it during a run with
@@ -81,7 +69,7 @@ class MeshWall:
     material: Material | None = None
 
     def __post_init__(self):
-        v, f = _check_arrays(self.vertices, self.faces)
+        v, f = _merged(self.vertices, self.faces)
         v.flags.writeable = False
         f.flags.writeable = False
         object.__setattr__(self, "vertices", v)
@@ -112,11 +100,15 @@ class MeshWall:
 
     def misplaced(self, position, radius, tolerance):
         """Start-up check: the grains closer to the surface than ``1 - tolerance`` of their
-        radius (cutting into it), and the word for it."""
-        from .mesh_topology import distance_to_mesh
+        radius (cutting into it) and, for a closed mesh, those inside its solid (see
+        ``mesh_topology.enclosed``), and the words for it."""
+        from .mesh_topology import distance_to_mesh, enclosed
         at = np.asarray(self.center)
         gap = distance_to_mesh(position - at, self.vertices - at, self.faces, 2.0 * float(radius.max()))
-        return gap < (1.0 - tolerance) * radius, "cutting into"
+        cut = gap < (1.0 - tolerance) * radius
+        if cut.any():
+            return cut, "cutting into"
+        return enclosed(position - at, self.vertices - at, self.faces), "inside the solid of"
 
     def record(self) -> dict:
         """JSON-able fields (vertices and faces as nested lists; floats round-trip exactly)."""

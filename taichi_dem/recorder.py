@@ -24,7 +24,7 @@ from .analysis.flow import angle_of_repose, froude_number
 from .io.atomic import atomic_path, write_png, write_text
 from .io.snapshots import save_npz, save_vtk
 from .render import overlay
-from .render.camera import mesh_outline
+from .render.camera import mesh_outline, outline_edges
 from .render.colors import grain_colors
 from .render.movie import write_gif, write_mp4
 from .walls import Drum
@@ -53,6 +53,7 @@ class DrumRecorder:
         # a mesh drum is measured and framed as the cylinder ``container`` it lines, and
         # drawn by its edges
         self.mesh = None if isinstance(wall, Drum) else wall
+        self.mesh_edges = None if self.mesh is None else outline_edges(self.mesh)
         self.drum = wall if container is None else container
         self.renderer = renderer
         self.coloring = coloring
@@ -123,7 +124,7 @@ class DrumRecorder:
                                          drum_angle=angle)
         else:
             image = self.renderer.render(snap["position"], snap["radius"], colours,
-                                         lines=mesh_outline(self.mesh, angle))
+                                         lines=mesh_outline(self.mesh, angle, self.mesh_edges))
         if self.annotate:
             r = snap["radius"]
             image = overlay.annotate(image, time_s=self.sim.time, drum_rpm=overlay.rpm(omega),

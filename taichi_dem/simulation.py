@@ -111,6 +111,9 @@ class Simulation:
         if not isinstance(wall, WALL_TYPES):
             raise TypeError(f"wall must be a PlaneWall, Drum or MeshWall, got {type(wall).__name__}")
         self._require_not_built("add_wall")
+        if isinstance(wall, MeshWall) and self.periodic_spec:
+            raise ValueError("a MeshWall cannot be used with periodic axes (its triangles have no "
+                             "periodic images); close the domain with the mesh instead")
         own = [m for m in wall.surface_materials if m is not None]
         for m in own:
             check_wall_material(m, self.material)

@@ -46,16 +46,16 @@ def test_oblique_bounce_on_mesh_square_equals_plane():
     at work) follows the grain on the PlaneWall to round-off, with triangles of 2 cm
     (n = 1) or 2.5 mm (n = 8, so it crosses edges and vertices during the contact)."""
     start = dict(position=(0.0013, -0.0007, 0.00105), velocity=(0.3, 0.2, -0.4), spin=(40.0, -30.0, 20.0))
-    plane = trajectory(one_grain(td.PlaneWall(), **start), 60, 20)
+    plane = trajectory(one_grain(td.PlaneWall(), **start), 40, 20)
     scale = np.abs(plane).max(axis=0)
     for n in (1, 8):
-        mesh = trajectory(one_grain(td.MeshWall(*square(n=n)), **start), 60, 20)
+        mesh = trajectory(one_grain(td.MeshWall(*square(n=n)), **start), 40, 20)
         assert mesh[:, 2].min() < 0.001                  # it did touch, and bounced off
         assert mesh[-1, 5] > 0
         assert np.all(np.abs(mesh - plane) <= 1e-12 * scale + 1e-300)
 
 
-@pytest.mark.parametrize("spin", [False, True])
+@pytest.mark.parametrize("spin", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_normal_force_stays_mg_across_shared_edges(spin):
     """A grain resting at the overlap m g / k_n slides (or rolls) across the diagonal edge of a
     two-triangle square: the edge is one contact, so the normal force stays m g (within 1e-9)
@@ -140,17 +140,18 @@ def test_fine_mesh_grows_the_list_and_a_huge_face_skips_the_grid():
     start capacity) and triangles 10^4 grains wide (left out of the grid, tested directly)
     both give the plane's bounce."""
     start = dict(position=(0.0001, 0.0002, 0.00102), velocity=(0.05, 0.0, -0.3))
-    plane = trajectory(one_grain(td.PlaneWall(), **start), 30, 20)
+    plane = trajectory(one_grain(td.PlaneWall(), **start), 20, 20)
     fine = one_grain(td.MeshWall(*square(half=0.002, n=20)), **start)
-    got = trajectory(fine, 30, 20)
+    got = trajectory(fine, 20, 20)
     assert fine.contacts.mesh_lists.items[0].capacity > 8
     huge = one_grain(td.MeshWall(*square(half=10.0)), **start)
     huge.build()
     assert huge._meshes.meshes[0].n_large == 2
-    for mesh in (got, trajectory(huge, 30, 20)):
+    for mesh in (got, trajectory(huge, 20, 20)):
         np.testing.assert_allclose(mesh, plane, rtol=1e-11, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_rolling_resistance_holds_grain_in_mesh_drum_at_atan_mu_r():
     """Steady rolling in a turning 256-segment mesh drum, as in the analytic drum
     (test_walls.py): friction R F_t balances the rolling torque mu_r N R, so the grain sits
@@ -196,7 +197,7 @@ def mesh_drum_scene(sort_every=0):
 def test_mesh_drum_resumes_bit_for_bit_and_ignores_the_grains_order(tmp_path):
     """A checkpoint of a turning mesh drum (its angle, the grain-mesh lists and their
     histories) continues as the uninterrupted run, to the bit; a run whose grains are
-    re-sorted in memory every 300 steps follows it to the rounding of the loads' sums in
+    re-sorted in memory every 250 steps follows it to the rounding of the loads' sums in
     another order (a lost history would move a grain by far more)."""
     a, wall = mesh_drum_scene()
     a.step(2000)

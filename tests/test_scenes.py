@@ -202,7 +202,7 @@ def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_pat
 @pytest.mark.parametrize("changes, name", [
     (dict(lifters=-1), "lifters"), (dict(segments=4, wall="mesh"), "segments"),
     (dict(wall="mesh", periodic=True), "periodic"), (dict(lifters=4, end_wall_mu=0.2), "end_wall_mu"),
-    (dict(wall="grid"), "wall")])
+    (dict(wall="grid"), "wall"), (dict(lifters=4, mesh_file="drum.stl"), "mesh_file")])
 def test_mesh_drum_options_are_checked(changes, name):
     with pytest.raises(OptionError, match=name):
         quick(**changes)

@@ -182,3 +182,20 @@ def test_mesh_walls_refuse_bad_meshes_and_grains_cutting_into_them():
         sim.step(1)
     with pytest.raises(FileNotFoundError, match="no_such.stl"):
         td.MeshWall.from_file("no_such.stl")
+    with pytest.raises(ValueError, match="periodic"):
+        td.Simulation(periodic={"x": (0.0, 0.01)}).add_wall(td.MeshWall(square * 0.01, faces))
+    # a soup (each face its own corners) is merged into one surface: the edge is shared
+    soup = td.MeshWall(square[[0, 1, 2, 0, 2, 3]], np.arange(6).reshape(2, 3))
+    assert len(soup.vertices) == 4 and soup.faces.max() == 3
+
+
+def test_a_grain_inside_a_closed_mesh_solid_is_refused():
+    """A grain in the middle of a lifter bar (far from its faces) starts inside the solid."""
+    from taichi_dem.mesh_shapes import drum_with_lifters
+    wall = td.MeshWall(*drum_with_lifters(0.025, 0.01, 32, 4, lifter_height=0.008, lifter_width=0.006,
+                                          axis=(0, 1, 0)), axis=(0, 1, 0))
+    sim = td.Simulation()
+    sim.add_wall(wall)
+    sim.add_particles([[0.021, 0.0, 0.0], [0.0, 0.0, -0.01]], radius=0.001)   # in bar 0; in the drum
+    with pytest.raises(ValueError, match="grain 0 .* inside the solid of wall 0 \\(MeshWall\\); 1 grains"):
+        sim.step(1)

@@ -3,7 +3,7 @@ and the rebuild test of the mesh lists (``moved_off_mesh_lists``)."""
 import taichi as ti
 
 from ..walls import rigid_velocity
-from .walls import _wall_contact
+from .walls import wall_contact
 
 
 @ti.func
@@ -31,7 +31,7 @@ def mesh_loads(i, step, state: ti.template(), meshes: ti.template(), lists: ti.t
             if delta > 0:
                 n = meshes.to_world(w, n_mesh, cos_t, sin_t)
                 v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
-                f, t = _wall_contact(i, k, delta, n, v_wall, omega * axis, state, lst, c, fx)
+                f, t = wall_contact(i, k, delta, n, v_wall, omega * axis, state, lst, c, fx)
                 force += f
                 torque += t
             elif ti.static(lst.has_history):

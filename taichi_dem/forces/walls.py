@@ -7,7 +7,7 @@ from .contact import contact_response, history_value, store_histories
 
 
 @ti.func
-def _wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), walls: ti.template(),
+def wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), walls: ti.template(),
                   c, fx: ti.template()):
     """Loads on grain i from one wall surface (slot), updating that surface's history."""
     zero = ti.Vector.zero(state.real, 3)
@@ -43,7 +43,7 @@ def wall_loads(i, state: ti.template(), walls: ti.template(), coef: ti.template(
     for w in ti.static(range(walls.n_planes)):
         normal = walls.plane[w].normal
         c = coef[ti.static(walls.plane_row[w])]
-        f, t = _wall_contact(i, w, plane_overlap(walls.plane[w].point, normal, r_i, radius_i),
+        f, t = wall_contact(i, w, plane_overlap(walls.plane[w].point, normal, r_i, radius_i),
                              normal, zero, zero, state, walls, c, fx)
         force += f
         torque += t
@@ -56,7 +56,7 @@ def wall_loads(i, state: ti.template(), walls: ti.template(), coef: ti.template(
         # cylindrical shell
         delta, n = shell_overlap(center, axis, walls.drum[d].radius, r_i, radius_i)
         v_wall = rigid_velocity(omega, axis, center, r_i - radius_i * n)
-        f, t = _wall_contact(i, slot, delta, n, v_wall, omega * axis, state, walls, c, fx)
+        f, t = wall_contact(i, slot, delta, n, v_wall, omega * axis, state, walls, c, fx)
         force += f
         torque += t
         if ti.static(walls.drum_end_walls[d]):
@@ -67,7 +67,7 @@ def wall_loads(i, state: ti.template(), walls: ti.template(), coef: ti.template(
                 n_end = sign * axis
                 delta_end = radius_i - (half + sign * z)
                 v_end = rigid_velocity(omega, axis, center, r_i - radius_i * n_end)
-                f, t = _wall_contact(i, slot + 1 + side, delta_end, n_end, v_end, omega * axis,
+                f, t = wall_contact(i, slot + 1 + side, delta_end, n_end, v_end, omega * axis,
                                      state, walls, coef[ti.static(walls.drum_end_row[d])], fx)
                 force += f
                 torque += t

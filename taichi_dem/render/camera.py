@@ -100,18 +100,24 @@ def rim_points(drum: Drum, angle: float, segments: int = 96, spokes: int = 4):
     return circle, ticks
 
 
-def mesh_outline(wall, angle: float, crease_deg: float = 30.0) -> np.ndarray:
-    """Segments (M, 2, 3) [m] of a mesh wall turned by ``angle`` [rad]: its boundary edges and
-    the edges whose faces meet at more than ``crease_deg`` (a drum's rims, a lifter's corners;
-    not the flats of a triangulated cylinder)."""
+def outline_edges(wall, crease_deg: float = 30.0) -> tuple:
+    """Vertex pairs ``(a, b)`` of a mesh wall's outline: its boundary edges and the edges whose
+    faces meet at more than ``crease_deg`` (a drum's rims, a lifter's corners; not the flats
+    of a triangulated cylinder)."""
     from ..mesh_topology import topology
-    x = np.asarray(wall.vertices) - np.asarray(wall.center)
-    top = topology(x, wall.faces)
+    top = topology(np.asarray(wall.vertices) - np.asarray(wall.center), wall.faces)
     start, slot = top["edge_face_start"], top["edge_face_slot"]
     faces_of = np.split(slot // 3, start[1:-1])
     normal = top["face_normal"]
     keep = [len(f) != 2 or normal[f[0]] @ normal[f[1]] < np.cos(np.radians(crease_deg)) for f in faces_of]
-    a, b = top["edge_a"][keep], top["edge_b"][keep]
+    return top["edge_a"][keep], top["edge_b"][keep]
+
+
+def mesh_outline(wall, angle: float, edges=None) -> np.ndarray:
+    """Segments (M, 2, 3) [m] of a mesh wall's outline (``edges``: its ``outline_edges``,
+    found here if not given), the wall turned by ``angle`` [rad]."""
+    a, b = outline_edges(wall) if edges is None else edges
+    x = np.asarray(wall.vertices) - np.asarray(wall.center)
     k = np.asarray(wall.axis, float)
     c, s_ = np.cos(angle), np.sin(angle)
     turned = x * c + np.cross(k, x) * s_ + np.outer(x @ k, k) * (1 - c) + np.asarray(wall.center)

@@ -106,6 +106,8 @@ class DrumOptions:
         finite_positive(self, "lifter_height", "lifter_width")
         require(not (self.meshed and self.periodic), "periodic", "False with a mesh drum (its end caps "
                 "close the drum)", self.periodic)
+        require(self.mesh_file is None or self.lifters == 0, "mesh_file",
+                "given without lifters (the file is the whole wall)", self.mesh_file)
         require(not (self.meshed and self.end_wall_mu is not None), "end_wall_mu",
                 "None with a mesh drum (one material for the whole mesh: set wall_mu)", self.end_wall_mu)
         require(self.checkpoint_every >= 0, "checkpoint_every", ">= 0", self.checkpoint_every)
