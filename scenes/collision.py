@@ -2,7 +2,7 @@
 
     python scenes/collision.py              # the same run as `taichi-dem collision`
 
-Frames of the oblique impact go to renders/collision/. Every option: `taichi-dem collision --help`.
+Frames of the oblique impact go to renders/collision/frames/ (and its numbers to measures.csv). Every option: `taichi-dem collision --help`.
 """
 from taichi_dem.scenes import collision
 

@@ -8,6 +8,7 @@ The public API::
     sim.add_particles(positions)
     sim.step(100)
     snap = sim.snapshot()
+    td.run_scene(sim, "renders/my_scene", duration=0.5, settle=0.2)   # frames, CSV, movie, resume
 """
 import os
 
@@ -20,10 +21,11 @@ from .simulation import NonFiniteStateError, Simulation
 from .timestep import contact_time, critical_dt, dt_fraction, restitution
 from .mesh_wall import MeshWall
 from .walls import Drum, PlaneWall
+from .recorder import Recorder
+from .runner import SceneRunner, Stage, run_scene
 
 __all__ = [
     "Drum", "Effects", "Material", "MeshWall", "NORMAL_MODELS", "NonFiniteStateError", "PlaneWall",
-    "ROLLING_MODELS",
-    "Simulation", "contact_time", "critical_dt", "dt_fraction", "ensure_initialized", "init",
-    "restitution",
+    "ROLLING_MODELS", "Recorder", "SceneRunner", "Simulation", "Stage", "contact_time", "critical_dt",
+    "dt_fraction", "ensure_initialized", "init", "restitution", "run_scene",
 ]

@@ -2,6 +2,7 @@
 
     taichi-dem drum [options]        the default rotating drum -> renders/rotating_drum/
     taichi-dem collision [options]   head-on and oblique impacts against their closed forms
+    taichi-dem collapse [options]    a granular column released by a gate -> renders/column_collapse/
     taichi-dem sweep SPEC.toml       many runs on Dask (local or --scheduler) -> DIR/results.csv
     taichi-dem calibrate SPEC.toml   parameters that match measured drum angles, on the sweep
     taichi-dem study [options]       what accuracy costs in time -> renders/accuracy_study/
@@ -26,6 +27,7 @@ from .scenes.options import OptionError
 SCENES = {   # subcommand: (module under taichi_dem.scenes, its options class, one-line help)
     "drum": ("drum", "DrumOptions", "the rotating drum (the main job): frames, movie, flow numbers"),
     "collision": ("collision", "CollisionOptions", "head-on and oblique impacts against their closed forms"),
+    "collapse": ("collapse", "CollapseOptions", "a granular column released by a gate: frames, runout"),
 }
 BENCHMARKS = {   # bench NAME: (module under taichi_dem.bench, one-line help)
     "bed": ("dense_bed", "particle-steps/s of a dense settled bed, per effect set, wall set and N"),

@@ -25,6 +25,15 @@ from ._validate import finite_vector, real, unit_vector
 from .material import Material
 
 
+def cylinder_bounds(center, axis, radius, z_lo, z_hi):
+    """(lo, hi) [m] of the box around the cylinder of ``radius`` about the unit ``axis`` through
+    ``center``, from ``z_lo`` to ``z_hi`` along it: what a body turning about that axis sweeps."""
+    c, a = np.asarray(center, float), np.asarray(axis, float)
+    ends = np.stack([c + z_lo * a, c + z_hi * a])
+    spread = radius * np.sqrt(np.clip(1.0 - a * a, 0.0, 1.0))
+    return ends.min(axis=0) - spread, ends.max(axis=0) + spread
+
+
 def _merged(vertices, faces):
     """The mesh checked (``mesh_files.check_mesh``), with exactly coincident vertices merged:
     a triangle soup (every face its own corners, as STL stores them) becomes a surface whose
@@ -97,6 +106,15 @@ class MeshWall:
     @property
     def surface_materials(self) -> tuple:
         return (self.material,)
+
+    def bounds(self):
+        """(lo, hi) [m]: the box around the mesh; for a turning mesh, around all it sweeps."""
+        if self.angular_velocity == 0.0:
+            return self.vertices.min(axis=0), self.vertices.max(axis=0)
+        rel = self.vertices - np.asarray(self.center)
+        z = rel @ np.asarray(self.axis)
+        rho = np.linalg.norm(rel - np.outer(z, self.axis), axis=1)
+        return cylinder_bounds(self.center, self.axis, float(rho.max()), float(z.min()), float(z.max()))
 
     def misplaced(self, position, radius, tolerance):
         """Start-up check: the grains closer to the surface than ``1 - tolerance`` of their

@@ -14,7 +14,7 @@ import taichi as ti
 from ._validate import finite_vector, positive, real, unit_vector
 from .fields import FieldGroup
 from .material import CONTACT_COEFFICIENTS, Material
-from .mesh_wall import MeshWall
+from .mesh_wall import MeshWall, cylinder_bounds
 
 
 def _check_material(material):
@@ -80,6 +80,10 @@ class PlaneWall:
 
     def record(self) -> dict:
         return dataclasses.asdict(self)
+
+    def bounds(self):
+        """None: a plane has no finite extent (a camera frames the grains over it)."""
+        return None
 
     def misplaced(self, position, radius, tolerance):
         """Start-up check: the grains (centres (N, 3), radii (N,)) behind the plane by more
@@ -147,6 +151,10 @@ class Drum:
 
     def record(self) -> dict:
         return dataclasses.asdict(self)
+
+    def bounds(self):
+        """(lo, hi) [m]: the box around the drum, turned or not."""
+        return cylinder_bounds(self.center, self.axis, self.radius, -self.length / 2, self.length / 2)
 
     def misplaced(self, position, radius, tolerance):
         """Start-up check: the grains poking out of the shell (or the end walls) by more than

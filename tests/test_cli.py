@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from taichi_dem import cli
-from taichi_dem.scenes import collision, drum
+from taichi_dem.scenes import collapse, collision, drum
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 QUICK = ["--settle", "0.01", "--duration", "0.02", "--fps", "100", "--width", "160", "--height", "120",
@@ -33,12 +33,12 @@ def test_help_from_a_fresh_process_lists_every_command():
     out = subprocess.run([sys.executable, "-m", "taichi_dem.cli", "--help"], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    for name in ("drum", "collision", "sweep", "calibrate", "study", "bench", "export", "info"):
+    for name in ("drum", "collision", "collapse", "sweep", "calibrate", "study", "bench", "export", "info"):
         assert name in out.stdout
     assert "[Taichi]" not in out.stdout
 
 
-@pytest.mark.parametrize("argv", [["drum"], ["collision"], ["sweep"], ["calibrate"], ["study"], ["bench"], ["bench", "bed"],
+@pytest.mark.parametrize("argv", [["drum"], ["collision"], ["collapse"], ["sweep"], ["calibrate"], ["study"], ["bench"], ["bench", "bed"],
                                   ["bench", "drum"], ["bench", "lammps"], ["bench", "startup"], ["bench", "profile"], ["bench", "sweep"],
                                   ["export"], ["export", "lammps"], ["export", "lammps", "drum"], ["info"]])
 def test_every_subcommand_has_help(argv, capsys):
@@ -106,3 +106,18 @@ def test_the_scene_recipes_state_the_same_defaults_as_the_command():
     assert recipe["options"] == drum.DrumOptions()
     recipe = runpy.run_path(os.path.join(ROOT, "scenes", "collision.py"), run_name="recipe")
     assert recipe["options"] == collision.CollisionOptions()
+    recipe = runpy.run_path(os.path.join(ROOT, "scenes", "column_collapse.py"), run_name="recipe")
+    assert recipe["options"] == collapse.CollapseOptions()
+
+
+def test_collapse_command_runs_the_scene_and_refuses_a_channel_too_narrow(tmp_path, capsys):
+    code, _, err = exit_code(["collapse", "--depth", "0.004"], capsys)
+    assert code == 2 and "argument --depth: must be >= 2.5 largest grain diameters" in err
+    code, _, err = exit_code(["collapse", "--duration", "0.05"], capsys)      # the gate opens in 52 ms
+    assert code == 2 and "argument --duration: must be longer than the gate takes to open" in err
+    cli.main(["collapse", "--aspect", "1", "--column-width", "0.008", "--depth", "0.006", "--settle", "0.1",
+              "--duration", "0.06", "--fps", "50", "--dt-fraction", "10", "--width", "160", "--height", "80",
+              "--no-movie", "--no-snapshots", "--quiet", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert "45 grains" in out and "runout (L - L0) / L0 =" in out
+    assert len(os.listdir(tmp_path / "frames")) == 4

@@ -210,7 +210,7 @@ class FixedRenderer:
 @pytest.mark.parametrize("coloring", ["speed", "initial"])
 def test_recorder_annotates_its_frames_unless_told_not_to(tmp_path, coloring):
     import imageio.v3 as iio
-    from taichi_dem.recorder import DrumRecorder
+    from taichi_dem.drum_recorder import DrumRecorder
 
     drum = td.Drum(center=(0.0, 0.0, 0.0), axis=(0, 1, 0), radius=0.025, length=0.01)
     r = radii(grains_for_fill(drum, 1e-3, 0.2), 1e-3, 0.2, seed=1)
@@ -224,7 +224,7 @@ def test_recorder_annotates_its_frames_unless_told_not_to(tmp_path, coloring):
     for annotate_ in (False, True):
         rec = DrumRecorder(str(tmp_path / str(annotate_)), sim, k, ren, coloring, initial_h=pos[:, 0],
                            npz=False, vtk=False, annotate=annotate_)
-        rec.frame(measure=False)
+        rec.frame()
         frames[annotate_] = iio.imread(rec.frames[0])
         assert rec.render_seconds > 0
     np.testing.assert_array_equal(frames[False], ren.image)            # untouched

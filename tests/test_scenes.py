@@ -1,6 +1,7 @@
 """Every scene runs headless for a few frames, and its end state is checked; the scene
 scripts under scenes/ and the `taichi-dem` command run the same code."""
 import dataclasses
+import json
 import math
 import os
 import sys
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.scenes import collision, drum
+from taichi_dem.scenes import collapse, collision, drum
 from taichi_dem.scenes.options import OptionError
 
 SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes")
@@ -148,7 +149,7 @@ def test_angle_of_repose_grows_with_rotation_speed(tmp_path):
 
 
 def test_interrupted_drum_run_keeps_its_frames_and_resumes_to_the_same_result(tmp_path, monkeypatch):
-    from taichi_dem.recorder import DrumRecorder
+    from taichi_dem.drum_recorder import DrumRecorder
     from taichi_dem.io.snapshots import load_npz
 
     options = quick(duration=0.06, checkpoint_every=2, movie=False)
@@ -174,7 +175,7 @@ def test_interrupted_drum_run_keeps_its_frames_and_resumes_to_the_same_result(tm
     a = load_npz(str(tmp_path / "whole" / "snapshots" / "state_00006.npz"))
     b = load_npz(str(cut / "snapshots" / "state_00006.npz"))
     np.testing.assert_array_equal(a["position"], b["position"])
-    assert sorted(f for f in os.listdir(cut) if f.startswith("checkpoint_")) == ["checkpoint_00007.npz"]
+    assert [f for f in os.listdir(cut) if f.startswith("checkpoint_")] == [f"checkpoint_{resumed['steps']:010d}.npz"]
 
 
 def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_path):
@@ -206,3 +207,25 @@ def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_pat
 def test_mesh_drum_options_are_checked(changes, name):
     with pytest.raises(OptionError, match=name):
         quick(**changes)
+
+
+def test_column_collapse_spreads_along_the_channel_and_its_gate_stops_horizontal(tmp_path):
+    """scenes/column_collapse.py, shrunk (45 grains, a = 1): behind the closed gate the column
+    settles; the gate swings up by pi/2 and stops; the grains run out past the gate's foot
+    and stay in the channel (floor, back and side walls)."""
+    o = collapse.CollapseOptions(aspect=1.0, column_width=0.008, depth=0.006, settle=0.12, duration=0.06, dt_fraction=10.0,
+                                 fps=50.0, width=160, height=80, quiet=True, out=str(tmp_path), movie=False)
+    r = collapse.run(o)
+    # 0.5 x (8 mm)^2 x 6 mm of grains of mean volume 4/3 pi R^3 (1 + 0.1^2): 45.4
+    assert r["grains"] == collapse.grain_count(o) == 45
+    assert len(os.listdir(tmp_path / "frames")) == len(r["rows"]) == 4
+    assert r["rows"][0]["time_s"] == pytest.approx(o.settle, abs=r["dt"])
+    sim = td.Simulation.load(str(tmp_path / json.load(open(tmp_path / "progress.json"))["checkpoint"]))
+    assert sim.drum_angle(4) == pytest.approx(math.pi / 2, abs=o.gate_speed * r["dt"])
+    assert sim.drum_speed(4) == 0.0
+    snap = sim.snapshot()
+    p, rad = snap["position"], snap["radius"]
+    assert np.all(p[:, 2] > 0.95 * rad) and np.all(p[:, 0] > 0.95 * rad)
+    assert np.all(np.abs(p[:, 1]) + rad < o.depth / 2 + 0.05 * rad)
+    assert r["rows"][-1]["runout_m"] > o.column_width + 4 * o.grain_radius
+    assert 0.6 < r["aspect"] < 1.4                         # settled near the asked-for a = 1

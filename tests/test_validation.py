@@ -140,7 +140,7 @@ def test_overlapping_grains_at_start_are_warned_about():
 
 
 def test_a_run_that_goes_non_finite_stops_at_once_naming_step_grain_and_quantity(tmp_path):
-    from taichi_dem.recorder import DrumRecorder
+    from taichi_dem.drum_recorder import DrumRecorder
     from taichi_dem.render import DrumCamera, make_renderer
 
     drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.01, length=0.006)

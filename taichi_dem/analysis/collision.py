@@ -107,17 +107,11 @@ class WallImpactResult:
     steps: int
 
 
-def wall_impact(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
-                angle_deg: float = 80.0, dt: float | None = None, precision: str = "f64",
-                frame_every: int = 0, on_frame=None, wall_material: Material | None = None) -> WallImpactResult:
-    """A grain hits the plane z = 0 at ``speed`` [m/s], ``angle_deg`` from the normal, no spin.
-
-    With gross sliding throughout the contact (``tan(angle) > 3.5 mu (1 + e)``)
-    the closed forms are ``v_x = v_t - mu (1 + e) v_n`` and ``omega_y = 2.5 mu
-    (1 + e) v_n / R``, with ``e`` the wall restitution (``m* = m``) and ``mu``
-    the wall's (``wall_material``'s, when given: the plane's own material).
-    ``on_frame(sim)`` is called every ``frame_every`` steps when given.
-    """
+def wall_impact_scene(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
+                      angle_deg: float = 80.0, dt: float | None = None, precision: str = "f64",
+                      wall_material: Material | None = None):
+    """The oblique impact of :func:`wall_impact`, set up: ``(sim, steps, v)``, the grain about
+    to touch the plane z = 0 at velocity ``v`` [m/s], and the steps that see it leave."""
     material = Material() if material is None else material
     effects = dataclasses.replace(Effects(rolling=None) if effects is None else effects, gravity=None)
     if dt is None:
@@ -135,15 +129,30 @@ def wall_impact(material: Material | None = None, effects: Effects | None = None
     else:
         t_wall = timestep.wall_contact_time(material, wall_material, effects=effects,
                                             speed=speed * math.cos(a))
-    steps = int(math.ceil(2.5 * t_wall / dt))
-    for k in range(steps):
-        sim.step(1)
-        if on_frame is not None and frame_every and k % frame_every == 0:
-            on_frame(sim)
+    return sim, int(math.ceil(2.5 * t_wall / dt)), v
+
+
+def impact_outcome(sim, v) -> WallImpactResult:
+    """What the grain of :func:`wall_impact_scene` left the wall with, after ``v``."""
     s = sim.snapshot()
     return WallImpactResult(normal_restitution=-s["velocity"][0, 2] / v[2],
                             tangential_velocity=s["velocity"][0, 0], spin=s["angular_velocity"][0, 1],
                             steps=sim.steps)
+
+
+def wall_impact(material: Material | None = None, effects: Effects | None = None, speed: float = 0.2,
+                angle_deg: float = 80.0, dt: float | None = None, precision: str = "f64",
+                wall_material: Material | None = None) -> WallImpactResult:
+    """A grain hits the plane z = 0 at ``speed`` [m/s], ``angle_deg`` from the normal, no spin.
+
+    With gross sliding throughout the contact (``tan(angle) > 3.5 mu (1 + e)``)
+    the closed forms are ``v_x = v_t - mu (1 + e) v_n`` and ``omega_y = 2.5 mu
+    (1 + e) v_n / R``, with ``e`` the wall restitution (``m* = m``) and ``mu``
+    the wall's (``wall_material``'s, when given: the plane's own material).
+    """
+    sim, steps, v = wall_impact_scene(material, effects, speed, angle_deg, dt, precision, wall_material)
+    sim.step(steps)
+    return impact_outcome(sim, v)
 
 
 def wall_restitution(material: Material, wall_material: Material | None = None,

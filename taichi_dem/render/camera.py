@@ -54,6 +54,30 @@ class DrumCamera:
         distance = margin * max(half_up / half, half_right / (half * width / height), 1e-12) + half_depth
         return cls(tuple(centre - distance * forward), tuple(centre), tuple(up), fov, int(width), int(height))
 
+    @classmethod
+    def for_scene(cls, sim, view=None, width=800, height=600, fov=40.0, margin=1.12) -> "DrumCamera":
+        """Frame any scene: the box of the grains (as they are now) and of every wall with an
+        extent (a drum, a mesh: ``wall.bounds()``; planes have none), gravity down the image.
+        ``view`` [3-vector]: where to look; default along the first drum's or turning mesh's
+        axis (one not along gravity), else along +y (or +x when gravity is along y)."""
+        snap = sim.snapshot()
+        boxes = [(snap["position"] - snap["radius"][:, None], snap["position"] + snap["radius"][:, None])]
+        boxes += [b for b in (w.bounds() for w in sim.walls) if b is not None]
+        boxes = [(np.atleast_2d(lo), np.atleast_2d(hi)) for lo, hi in boxes if np.size(lo)]
+        if not boxes:
+            raise ValueError("the scene has no grains and no wall with an extent to frame")
+        lo = np.min(np.concatenate([b[0] for b in boxes]), axis=0)
+        hi = np.max(np.concatenate([b[1] for b in boxes]), axis=0)
+        gravity = sim.effects.gravity if sim.effects.gravity is not None else (0.0, 0.0, -1.0)
+        if view is None:
+            view = next((w.axis for w in sim.walls if hasattr(w, "axis") and
+                         np.linalg.norm(np.cross(w.axis, gravity)) > 1e-6 * np.linalg.norm(gravity)), None)
+        if view is None:
+            g = np.asarray(gravity, float) / np.linalg.norm(gravity)
+            view = (0.0, 1.0, 0.0) if abs(g[1]) < 0.9 else (1.0, 0.0, 0.0)
+        return cls.framing(lo, hi, view=view, gravity=gravity, width=width, height=height, fov=fov,
+                           margin=margin)
+
     def basis(self):
         """(right, up, forward) unit vectors of the camera."""
         f = np.asarray(self.target, float) - np.asarray(self.eye, float)

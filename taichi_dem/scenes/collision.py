@@ -16,11 +16,12 @@ import dataclasses
 import math
 import os
 
-from ..analysis.collision import head_on, wall_impact, wall_restitution
+from ..analysis.collision import head_on, impact_outcome, wall_impact_scene, wall_restitution
 from ..backend import ensure_initialized
-from ..io.atomic import write_png
 from ..material import Effects, Material
+from ..recorder import Recorder
 from ..render import RENDERERS, Camera, make_renderer
+from ..runner import SceneRunner, Stage
 from ..timestep import contact_time, restitution
 from .options import check_choices, finite_positive, option, require
 
@@ -31,7 +32,8 @@ class CollisionOptions:
     speed: float = option(0.2, "impact speed [m/s], > 0")
     angle: float = option(80.0, "oblique impact angle from the wall normal [deg], in [0, 90)")
     dt_fraction: float = option(50.0, "time step dt = t_c / dt_fraction, > 0")
-    frames: int = option(8, "frames of the oblique impact to write, >= 0")
+    frames: int = option(8, "frames of the oblique impact to write, >= 0 (spread evenly from its start to "
+                            "its end: one or two fewer where the steps do not divide)")
     renderer: str = option("auto", "auto: GGUI where Vulkan works, else the software renderer", RENDERERS)
     out: str = option(os.path.join("renders", "collision"), "output folder for the frames")
 
@@ -51,27 +53,23 @@ def run(o: CollisionOptions | None = None, material: Material | None = None) -> 
     dt = contact_time(mat) / o.dt_fraction
     fx = Effects(tangential=True, rolling=None, gravity=None, limit_damping=False)
     res = head_on(mat, fx, speed=o.speed, dt=dt)
-    renderer = None
+    sim, steps, v = wall_impact_scene(mat, fx, o.speed, o.angle, dt)
+    paths = []
     if o.frames:
-        os.makedirs(o.out, exist_ok=True)
         # look along +y at the impact point, the wall's normal up the image
         r = mat.radius
         camera = Camera.framing((-4 * r, -r, -3 * r), (4 * r, r, 5 * r), view=(0, 1, 0), gravity=(0, 0, -1),
                                 width=400, height=300)
-        renderer = make_renderer(o.renderer, camera, 2, origin=camera.target)
-    paths = []
-
-    def frame(sim):
-        if len(paths) >= o.frames:
-            return
-        snap = sim.snapshot()
-        img = renderer.render(snap["position"], snap["radius"], [[0.9, 0.3, 0.2]])
-        paths.append(os.path.join(o.out, f"oblique_{len(paths):03d}.png"))
-        write_png(paths[-1], img)
-
-    every = max(1, int(2.5 * math.pi * math.sqrt(mat.mass() / mat.k_n) / dt) // max(o.frames, 1))
-    wall = wall_impact(mat, fx, o.speed, o.angle, dt, frame_every=every if o.frames else 0,
-                       on_frame=frame if o.frames else None)
+        every = max(1, math.ceil(steps / max(o.frames - 1, 1)))
+        runner = SceneRunner(sim, [Stage("oblique impact", steps=steps)], o.out, fps=1.0 / (every * dt),
+                             checkpoint_every=0, progress=False, label="collision")
+        rec = Recorder(o.out, sim, make_renderer(o.renderer, camera, 1, origin=camera.target), "uniform",
+                       npz=False, vtk=False, name="oblique")
+        runner.run(rec)
+        paths = rec.frames
+    else:
+        sim.step(steps)
+    wall = impact_outcome(sim, v)
     e_w = wall_restitution(mat)
     v_n, v_t = o.speed * math.cos(math.radians(o.angle)), o.speed * math.sin(math.radians(o.angle))
     return {"options": o, "head_on": res, "wall": wall, "restitution": restitution(mat),

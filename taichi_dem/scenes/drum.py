@@ -16,12 +16,9 @@ interrupted run continues with ``resume=True`` to the same frames and CSV.
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import json
 import math
 import os
-import sys
 import time
 
 import numpy as np
@@ -29,13 +26,13 @@ import numpy as np
 from .. import timestep
 from ..backend import ARCHS, ensure_initialized, init
 from ..fill import fill_drum, grains_for_fill, radii
-from ..io.atomic import write_text
 from ..material import Effects, Material
 from ..mesh_files import write_stl
 from ..mesh_shapes import cylinder, drum_with_lifters
 from ..mesh_wall import MeshWall
-from ..recorder import DrumRecorder
+from ..drum_recorder import DrumRecorder
 from ..render import COLORINGS, RENDERERS, DrumCamera, make_renderer
+from ..runner import SceneRunner, Stage, steps_per_frame
 from ..simulation import Simulation
 from ..walls import Drum
 from .options import check_choices, finite_positive, option, require
@@ -171,33 +168,14 @@ def mesh_wall(o: DrumOptions, material=None) -> MeshWall:
     return MeshWall.from_file(path, axis=AXIS, material=material)
 
 
-def save_progress(out, sim, frames_done):
-    """Checkpoint after ``frames_done`` frames: the state file first, then progress.json
-    naming it, then the older state file goes; an interruption anywhere leaves a pair
-    that belongs together."""
-    name = f"checkpoint_{frames_done:05d}.npz"
-    sim.save(os.path.join(out, name))
-    progress = os.path.join(out, "progress.json")
-    old = json.load(open(progress))["checkpoint"] if os.path.exists(progress) else None
-    write_text(progress, json.dumps({"checkpoint": name, "frames_done": frames_done}))
-    if old and old != name:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(os.path.join(out, old))
-
-
-def _progress_bar(o, total_steps, sim):
-    if o.quiet:
-        return None
-    from tqdm import tqdm
-    return tqdm(total=round(total_steps * sim.dt, 6), initial=round(sim.steps * sim.dt, 6), unit="s sim",
-                desc="drum", file=sys.stderr,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s simulated "
-                           "[{elapsed}<{remaining}] {postfix}")
-
-
-def _advance(bar, seconds):
-    """Move the progress bar on by ``seconds`` simulated, never past its end (rounding)."""
-    bar.update(max(0.0, min(round(seconds, 6), bar.total - bar.n)))
+def stages(o: DrumOptions, mat: Material, drum_index: int, dt: float) -> list:
+    """Settle (drum at rest, strong damping; not recorded), then turn at ``rpm`` with the
+    grains' ``mat`` for ``duration`` s rounded to whole frames, a frame every 1 / fps s."""
+    def turn(sim):
+        sim.set_material(mat)
+        sim.set_drum_speed(drum_index, o.angular_velocity)
+    return [Stage("settling", o.settle, frames=False),
+            Stage("turning", steps=int(round(o.duration * o.fps)) * steps_per_frame(o.fps, dt), start=turn)]
 
 
 def run(o: DrumOptions | None = None, material: Material | None = None) -> dict:
@@ -207,70 +185,22 @@ def run(o: DrumOptions | None = None, material: Material | None = None) -> dict:
     o = o or DrumOptions()
     init(arch=o.arch) if o.arch else ensure_initialized()
     wall_start = time.perf_counter()
-    sim, mat, drum_index, position = build(o, material)
-    progress = os.path.join(o.out, "progress.json")
-    frames_done = 0
-    if o.resume:
-        if not os.path.exists(progress):
-            raise ValueError(f"resume: no checkpoint in {o.out} (progress.json is missing)")
-        saved = json.load(open(progress))
-        sim = Simulation.load(os.path.join(o.out, saved["checkpoint"]))
-        frames_done = saved["frames_done"]
-        position = np.load(os.path.join(o.out, "initial_position.npy"))
-    else:
-        os.makedirs(o.out, exist_ok=True)
-        np.save(os.path.join(o.out, "initial_position.npy"), position)
+    sim, mat, drum_index, _ = build(o, material)
+    runner = SceneRunner(sim, stages(o, mat, drum_index, sim.dt), o.out, fps=o.fps, checkpoint_every=o.checkpoint_every,
+                         resume=o.resume, progress=not o.quiet, label="drum")
+    sim = runner.sim
     drum = container(o)
     camera = DrumCamera.along_axis(drum, GRAVITY, o.width, o.height)
     renderer = make_renderer(o.renderer, camera, sim.n_particles, origin=drum.center) if o.frames else None
-    rec = DrumRecorder(o.out, sim, drum_index, renderer, o.coloring, GRAVITY, position[:, 0],
+    rec = DrumRecorder(o.out, sim, drum_index, renderer, o.coloring, GRAVITY, runner.initial_position[:, 0],
                        npz=o.snapshots, vtk=o.snapshots, container=drum)
-    steps_per_frame = max(1, int(round(1.0 / (o.fps * sim.dt))))
-    settle_steps = int(round(o.settle / sim.dt))
-    n_frames = int(round(o.duration * o.fps))
-    bar = _progress_bar(o, settle_steps + n_frames * steps_per_frame, sim)
-    sim_seconds = 0.0
-    if frames_done == 0:
-        # settle: drum at rest, strong damping; not measured
-        done = 0
-        while done < settle_steps:
-            n = min(steps_per_frame, settle_steps - done)
-            t0 = time.perf_counter()
-            sim.step(n)
-            sim_seconds += time.perf_counter() - t0
-            done += n
-            if bar:
-                bar.set_postfix_str("settling")
-                _advance(bar, n * sim.dt)
-        # rotate with Table 1's coefficients, one frame every 1/fps s
-        sim.set_material(mat)
-        sim.set_drum_speed(drum_index, o.angular_velocity)
-        rec.frame(measure=True)
-        frames_done = 1
-        if o.checkpoint_every:
-            save_progress(o.out, sim, frames_done)
-    else:
-        rec.resume(frames_done)
-    for k in range(frames_done - 1, n_frames):
-        t0 = time.perf_counter()
-        sim.step(steps_per_frame)
-        sim_seconds += time.perf_counter() - t0
-        row = rec.frame()
-        frames_done = k + 2
-        if o.checkpoint_every and (frames_done % o.checkpoint_every == 0 or k == n_frames - 1):
-            save_progress(o.out, sim, frames_done)
-        if bar:
-            bar.set_postfix_str(f"frames {frames_done}/{n_frames + 1}, angle {row['angle_of_repose_deg']:.1f} deg")
-            _advance(bar, steps_per_frame * sim.dt)
-    if bar:
-        bar.close()
+    result = runner.run(rec)
     t0 = time.perf_counter()
     outputs = rec.finish(o.fps * o.movie_speed, movie=o.movie)
     finish_seconds = time.perf_counter() - t0
-    wall = time.perf_counter() - wall_start
     return dict(outputs, renderer=renderer.name if renderer else "none", grains=sim.n_particles,
-                steps=sim.steps, dt=sim.dt,
-                wall_seconds=wall, simulate_seconds=sim_seconds, render_seconds=rec.render_seconds,
+                steps=sim.steps, dt=sim.dt, wall_seconds=time.perf_counter() - wall_start,
+                simulate_seconds=result["simulate_seconds"], render_seconds=rec.render_seconds,
                 output_seconds=rec.io_seconds + finish_seconds, rows=rec.rows, angle_rows=rec.angle_rows)
 
 

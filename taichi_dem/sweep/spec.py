@@ -1,6 +1,6 @@
 """A sweep's spec: which scene, its fixed options, and the grid or list of points to run.
 
-    scene = "drum"            # a scene name: drum, collision
+    scene = "drum"            # a scene name: drum, collision, collapse
     [options]                 # fixed for every point: scene options and Material fields
     duration = 4.0
     periodic = true
@@ -26,7 +26,7 @@ import typing
 
 from ..bench import accuracy_cases
 from ..material import Material
-from ..scenes import collision, drum
+from ..scenes import collapse, collision, drum
 from ..scenes.options import OptionError
 
 if sys.version_info >= (3, 11):
@@ -40,6 +40,8 @@ SCENES = {
     "drum": (drum, drum.DrumOptions, dict(frames=False, movie=False, snapshots=False, checkpoint_every=0,
                                           quiet=True)),
     "collision": (collision, collision.CollisionOptions, dict(frames=0)),
+    "collapse": (collapse, collapse.CollapseOptions, dict(frames=False, movie=False, snapshots=False,
+                                                          checkpoint_every=0, quiet=True)),
     "accuracy": (accuracy_cases, accuracy_cases.AccuracyOptions, {}),     # taichi-dem study's settings
 }
 #: Options the sweep itself sets for each point.
