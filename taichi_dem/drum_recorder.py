@@ -43,7 +43,7 @@ class DrumRecorder(Recorder):
     def __init__(self, out_dir, sim, drum_index, renderer, coloring="speed", gravity=(0, 0, -9.81),
                  initial_h=None, npz=True, vtk=True, speed_scale=0.2, annotate=True, container=None):
         super().__init__(out_dir, sim, renderer, coloring, initial_h, npz, vtk, speed_scale, annotate,
-                         name="drum")
+                         name="drum", rpm_of=drum_index)
         self.columns = CSV_COLUMNS
         self.drum_index = drum_index
         wall = sim.walls[drum_index]

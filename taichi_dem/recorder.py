@@ -8,7 +8,7 @@ finished frame and a consistent CSV, and :meth:`Recorder.resume` continues them.
 
 Each frame shows the grains and the walls with an extent: a drum by its rim and
 spokes (they turn with it), a mesh wall by its outline edges (turned with it).
-``annotate=True`` draws the simulated time, a drum's speed and the colour key on it
+``annotate=True`` draws the simulated time, a drum's speed (``rpm_of``) and the colour key on it
 (:mod:`taichi_dem.render.overlay`).
 """
 from __future__ import annotations
@@ -35,13 +35,16 @@ class Recorder:
     ``renderer=None`` measures without pictures: no PNG frames and no movie.
     ``measures``: ``{column: f(snapshot, sim) -> number}``, the scene's own numbers, added
     to each CSV row after the standard columns. ``name``: the movie's file name.
-    ``initial_h``: each grain's starting height, for ``coloring="initial"``.
+    ``initial_h``: each grain's starting horizontal position relative to the middle, for
+    ``coloring="initial"``. ``rpm_of``: the index of a drum (or mesh) wall whose speed the
+    annotation shows (``None``: none). ``lines``: fixed segments (M, 2, 3) [m] drawn on every
+    frame, e.g. where a floor plane meets the picture.
     """
 
     csv_name = "measures.csv"
 
     def __init__(self, out_dir, sim, renderer=None, coloring="speed", initial_h=None, npz=True, vtk=True,
-                 speed_scale=0.2, annotate=True, measures=None, name="scene"):
+                 speed_scale=0.2, annotate=True, measures=None, name="scene", rpm_of=None, lines=None):
         self.out_dir = out_dir
         self.sim = sim
         self.renderer = renderer
@@ -57,6 +60,8 @@ class Recorder:
                 raise ValueError(f"measures: {column!r} is a standard column ({', '.join(BASE_COLUMNS)})")
         self.columns = BASE_COLUMNS + tuple(self.measures)
         self.name = name
+        self.rpm_of = rpm_of
+        self.lines = None if lines is None else np.asarray(lines, float).reshape(-1, 2, 3)
         self.frames: list = []          # the PNG files written
         self.frames_taken = 0           # frames measured and saved, with or without a PNG
         self.rows: list = []
@@ -120,17 +125,17 @@ class Recorder:
                                      **extra)
         if self.annotate:
             r = snap["radius"]
-            speeds = [self.sim.drum_speed(k) for k in self.sim.drums.speeds]
+            omega = None if self.rpm_of is None else self.sim.drum_speed(self.rpm_of)
             image = overlay.annotate(image, time_s=self.sim.time,
-                                     drum_rpm=overlay.rpm(speeds[0]) if speeds else None,
+                                     drum_rpm=None if omega is None else overlay.rpm(omega),
                                      coloring=self.coloring, speed_scale=self.speed_scale,
                                      radius_range=(float(r.min()), float(r.max())) if len(r) else None)
         return image
 
     def _wall_drawing(self):
-        """(drum, its angle, mesh outline segments) to draw: the first analytic drum by its rim,
-        every mesh wall by its outline edges, turned as far as it has turned."""
-        drum, drum_angle, lines = None, 0.0, []
+        """(drum, its angle, segments) to draw: the first analytic drum by its rim, every mesh
+        wall by its outline edges, turned as far as it has turned, and the fixed ``lines``."""
+        drum, drum_angle, lines = None, 0.0, [] if self.lines is None else [self.lines]
         for k, wall in enumerate(self.sim.walls):
             if isinstance(wall, MeshWall):
                 if k not in self._edges:

@@ -243,8 +243,9 @@ def run_scene(sim: Simulation, out: str, duration: float, *, settle: float = 0.0
         camera = camera or Camera.for_scene(sim, view=view, width=width, height=height)
         pictures = make_renderer(renderer, camera, sim.n_particles, origin=camera.target)
     x0 = runner.initial_position[:, 0]
+    turning = next((k for k, omega in sorted(sim.drums.speeds.items()) if omega != 0.0), None)
     rec = Recorder(out, sim, pictures, coloring, initial_h=x0 - x0.mean(), npz=snapshots,
-                   vtk=snapshots, measures=measures, name=name)
+                   vtk=snapshots, measures=measures, name=name, rpm_of=turning)
     result = runner.run(rec)
     t0 = time.perf_counter()
     outputs = rec.finish(fps * movie_speed, movie=movie)

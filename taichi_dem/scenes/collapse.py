@@ -180,6 +180,12 @@ def top(snap, sim=None) -> float:
     return float(np.max(snap["position"][:, 2] + snap["radius"]))
 
 
+def channel_lines(o: CollapseOptions) -> np.ndarray:
+    """Segments (2, 2, 3) [m] to draw: the floor and the back wall, at the near side wall."""
+    y, far = -o.depth / 2, o.column_width * (1 + 3 * o.aspect) + o.gate_top
+    return np.array([[[0.0, y, 0.0], [far, y, 0.0]], [[0.0, y, 0.0], [0.0, y, o.gate_top]]])
+
+
 def camera(o: CollapseOptions) -> Camera:
     """Looking across the channel (+y) at the column and the floor it runs out on."""
     reach = o.column_width * (1 + 3 * o.aspect)
@@ -202,7 +208,8 @@ def run(o: CollapseOptions | None = None, material: Material | None = None) -> d
     renderer = make_renderer(o.renderer, cam, sim.n_particles, origin=cam.target) if o.frames else None
     x0 = runner.initial_position[:, 0]
     rec = Recorder(o.out, sim, renderer, o.coloring, initial_h=x0 - o.column_width / 2, npz=o.snapshots,
-                   vtk=o.snapshots, measures={"runout_m": front, "height_m": top}, name="collapse")
+                   vtk=o.snapshots, measures={"runout_m": front, "height_m": top}, name="collapse",
+                   lines=channel_lines(o))
     result = runner.run(rec)
     outputs = rec.finish(o.fps * o.movie_speed, movie=o.movie)
     first, last = rec.rows[0], rec.rows[-1]
