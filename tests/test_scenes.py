@@ -228,4 +228,4 @@ def test_column_collapse_spreads_along_the_channel_and_its_gate_stops_horizontal
     assert np.all(p[:, 2] > 0.95 * rad) and np.all(p[:, 0] > 0.95 * rad)
     assert np.all(np.abs(p[:, 1]) + rad < o.depth / 2 + 0.05 * rad)
     assert r["rows"][-1]["runout_m"] > o.column_width + 4 * o.grain_radius
-    assert 0.6 < r["aspect"] < 1.4                         # settled near the asked-for a = 1
+    assert 0.6 < r["settled_aspect"] < 1.4                 # settled near the asked-for a = 1

@@ -309,3 +309,15 @@ def test_a_sweep_runs_on_an_existing_dask_cluster_by_address(tmp_path):
     assert [r["status"] for r in rows] == ["done", "done"]
     # the linear law's restitution does not depend on the impact speed
     assert rows[0]["restitution"] == pytest.approx(rows[1]["restitution"], rel=1e-4)
+
+
+def test_no_scene_metric_shares_a_name_with_an_option_or_a_status_column():
+    """results.csv has one column per name: a metric named like an option would overwrite the
+    point's parameter in its row."""
+    import dataclasses
+    from taichi_dem.sweep.results import STATUS_COLUMNS, VERSION_COLUMNS
+    from taichi_dem.sweep.spec import MATERIAL_FIELDS, SCENES
+    for name, (module, options, _) in SCENES.items():
+        taken = {f.name for f in dataclasses.fields(options)} | set(MATERIAL_FIELDS) | set(STATUS_COLUMNS) \
+            | set(VERSION_COLUMNS) | {"point"}
+        assert not taken & set(module.METRICS), (name, taken & set(module.METRICS))

@@ -215,7 +215,7 @@ def run(o: CollapseOptions | None = None, material: Material | None = None) -> d
     first, last = rec.rows[0], rec.rows[-1]
     return dict(outputs, **result, rows=rec.rows, renderer=renderer.name if renderer else "none",
                 render_seconds=rec.render_seconds, options=o,
-                aspect=first["height_m"] / o.column_width,
+                settled_aspect=first["height_m"] / o.column_width,
                 runout=(last["runout_m"] - o.column_width) / o.column_width,
                 final_height=last["height_m"] / o.column_width)
 
@@ -224,7 +224,7 @@ def summary(r: dict) -> str:
     """What a run did, in a few lines for the terminal."""
     lines = [f"{r['grains']} grains, {r['steps']} steps of {r['dt']:.3g} s, renderer: {r['renderer']}, "
              f"simulate {r['simulate_seconds']:.1f} s, render {r['render_seconds']:.1f} s",
-             f"settled column: a = H0 / L0 = {r['aspect']:.2f}",
+             f"settled column: a = H0 / L0 = {r['settled_aspect']:.2f}",
              f"deposit after {r['rows'][-1]['time_s'] - r['rows'][0]['time_s']:.3f} s: runout (L - L0) / L0 = "
              f"{r['runout']:.2f}, height H / L0 = {r['final_height']:.2f}"]
     lines += [f"{key:>6}: {r[key]}" for key in ("frames", "mp4", "gif", "csv") if key in r]
@@ -232,7 +232,7 @@ def summary(r: dict) -> str:
 
 
 #: The columns :func:`metrics` gives a sweep's results.csv.
-METRICS = ("aspect", "runout", "final_height", "grains", "steps")
+METRICS = ("settled_aspect", "runout", "final_height", "grains", "steps")
 
 
 def metrics(r: dict) -> dict:
