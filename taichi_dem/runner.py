@@ -11,8 +11,8 @@ seconds from there on (across the stage boundaries) and one as it ends. Each fra
 a recorder (:class:`taichi_dem.recorder.Recorder`: PNG, CSV row, NPZ/VTK snapshot).
 
 Every ``checkpoint_every`` frame intervals (and at the end) the state is saved to
-``checkpoint_<step>.npz`` and ``progress.json`` names it with the frames written and the
-stages begun; a run started again with ``resume=True`` in the same folder continues from
+``checkpoint_<step>_<stages begun>_<frames>.npz`` and ``progress.json`` names it with the
+frames written, the stages begun and the steps of each stage and between frames; a run started again with ``resume=True`` in the same folder continues from
 there to the same frames, CSV and state, bit for bit. The scene script builds its
 simulation as before; the runner replaces it by the saved one (``runner.sim``).
 """
@@ -30,7 +30,8 @@ from typing import Callable
 import numpy as np
 
 from . import timestep
-from .io.atomic import write_text
+from .backend import ensure_initialized
+from .io.atomic import atomic_path, write_text
 from .simulation import Simulation
 
 
@@ -96,16 +97,28 @@ class SceneRunner:
         steps_per_frame(fps, sim.dt)
         if not (isinstance(checkpoint_every, int) and checkpoint_every >= 0):
             raise ValueError(f"checkpoint_every must be an integer >= 0, got {checkpoint_every!r}")
+        ensure_initialized()
         self.out, self.fps, self.checkpoint_every = out, fps, checkpoint_every
         self.progress, self.label = progress, label
         self.frames_done = 0          # frames taken so far
         self.stages_begun = 0         # stages whose start has run
         self.simulate_seconds = 0.0   # wall-clock time in sim.step
+        plan = {"steps_per_frame": steps_per_frame(fps, sim.dt),
+                "stage_steps": [s.step_count(sim.dt) for s in self.stages]}
         progress_file = os.path.join(out, "progress.json")
         if resume:
             if not os.path.exists(progress_file):
                 raise ValueError(f"resume: no checkpoint in {out} (progress.json is missing)")
             saved = json.load(open(progress_file))
+            missing = [k for k in ("checkpoint", "frames_done", "stages_begun", "first_step", *plan)
+                       if k not in saved]
+            if missing:
+                raise ValueError(f"resume: {progress_file} lacks {', '.join(missing)} (written by another "
+                                 f"version of taichi_dem?); run again without resume")
+            for key, value in plan.items():
+                if saved[key] != value:
+                    raise ValueError(f"resume: the run in {out} had {key} = {saved[key]}, these options give "
+                                     f"{value} (fps, dt and the stages must be the run's own)")
             self.sim = Simulation.load(os.path.join(out, saved["checkpoint"]))
             self.frames_done, self.stages_begun = saved["frames_done"], saved["stages_begun"]
             self.first_step = saved["first_step"]
@@ -114,10 +127,16 @@ class SceneRunner:
             self.sim = sim
             self.first_step = sim.steps
             os.makedirs(out, exist_ok=True)
+            # a fresh run: an earlier run's progress and checkpoints in ``out`` are not its own
+            for name in os.listdir(out):
+                if name == "progress.json" or (name.startswith("checkpoint_") and name.endswith(".npz")):
+                    os.remove(os.path.join(out, name))
             self.initial_position = sim.snapshot()["position"]
-            np.save(os.path.join(out, "initial_position.npy"), self.initial_position)
-        self.steps_per_frame = steps_per_frame(fps, self.sim.dt)
-        self.total_steps = sum(s.step_count(self.sim.dt) for s in self.stages)
+            with atomic_path(os.path.join(out, "initial_position.npy"), ".npy") as tmp:
+                np.save(tmp, self.initial_position)
+        self.plan = plan
+        self.steps_per_frame = plan["steps_per_frame"]
+        self.total_steps = sum(plan["stage_steps"])
 
     def run(self, recorder=None) -> dict:
         """Step every stage to its end; frames go to ``recorder`` (``None``: no frames).
@@ -153,9 +172,9 @@ class SceneRunner:
                 framed = recording and (since % spf == 0 or (closes and self._done() == end))
                 if framed:
                     self._frame(recorder)
-                due = (self.frames_done % self.checkpoint_every == 0 if framed else
-                       not stage.frames and (-(-since // spf)) % self.checkpoint_every == 0) \
-                    if self.checkpoint_every else False
+                intervals = self.frames_done if framed else -(-since // spf)
+                due = self.checkpoint_every and (framed or not recording) and \
+                    intervals % self.checkpoint_every == 0
                 if due or self._done() == self.total_steps:
                     self._checkpoint()
                 if bar is not None:
@@ -180,12 +199,15 @@ class SceneRunner:
         goes: an interruption anywhere leaves a pair that belongs together."""
         if not self.checkpoint_every:
             return
-        name = f"checkpoint_{self.sim.steps:010d}.npz"
+        # named by all that says what it holds: a save at the same step after a stage's start
+        # (or a frame) must not overwrite the file progress.json names
+        name = f"checkpoint_{self.sim.steps:010d}_{self.stages_begun:02d}_{self.frames_done:05d}.npz"
         self.sim.save(os.path.join(self.out, name))
         progress = os.path.join(self.out, "progress.json")
         old = json.load(open(progress))["checkpoint"] if os.path.exists(progress) else None
         write_text(progress, json.dumps({"checkpoint": name, "frames_done": self.frames_done,
-                                         "stages_begun": self.stages_begun, "first_step": self.first_step}))
+                                         "stages_begun": self.stages_begun, "first_step": self.first_step,
+                                         **self.plan}))
         if old and old != name:
             with contextlib.suppress(FileNotFoundError):
                 os.remove(os.path.join(self.out, old))
@@ -229,7 +251,14 @@ def run_scene(sim: Simulation, out: str, duration: float, *, settle: float = 0.0
     from .recorder import Recorder
     from .render import Camera, make_renderer
     wall_start = time.perf_counter()
+    ensure_initialized()
+    for name, value, least in (("duration", duration, "> 0"), ("settle", settle, ">= 0")):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or \
+                (value <= 0 if least == "> 0" else value < 0):
+            raise ValueError(f"{name} must be a finite number {least} [s], got {value!r}")
     material = sim.material
+    # the drum speed shown: the first wall built turning (the same on a resumed run)
+    turning = next((k for k, omega in sorted(sim.drums.speeds.items()) if omega != 0.0), None)
     stages = [Stage("run", steps=max(1, int(round(duration * fps))) * steps_per_frame(fps, sim.dt),
                     start=(lambda s: s.set_material(material)) if settle else None)]
     if settle:
@@ -243,7 +272,6 @@ def run_scene(sim: Simulation, out: str, duration: float, *, settle: float = 0.0
         camera = camera or Camera.for_scene(sim, view=view, width=width, height=height)
         pictures = make_renderer(renderer, camera, sim.n_particles, origin=camera.target)
     x0 = runner.initial_position[:, 0]
-    turning = next((k for k, omega in sorted(sim.drums.speeds.items()) if omega != 0.0), None)
     rec = Recorder(out, sim, pictures, coloring, initial_h=x0 - x0.mean(), npz=snapshots,
                    vtk=snapshots, measures=measures, name=name, rpm_of=turning)
     result = runner.run(rec)

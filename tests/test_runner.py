@@ -3,6 +3,8 @@ bit-for-bit resume from an interruption in any stage, and a camera that frames a
 import json
 import math
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -202,8 +204,8 @@ def test_the_scene_camera_sees_every_grain_and_wall_it_frames():
 
 
 def test_run_scene_writes_frames_a_movie_and_measures_of_any_scene(tmp_path):
-    """A scene of planes and a mesh, framed by its own camera: PNG frames, movie, CSV and
-    snapshots, in the layout the docs give."""
+    """A box of planes, framed by the scene camera: PNG frames, movie, CSV and snapshots, in
+    the layout the docs give."""
     sim, _ = bed()
     r = run_scene(sim, str(tmp_path), duration=0.004, fps=1000.0, width=96, height=64, quiet=True,
                   renderer="software", name="bed")
@@ -211,3 +213,41 @@ def test_run_scene_writes_frames_a_movie_and_measures_of_any_scene(tmp_path):
     for name in ("bed.mp4", "bed.gif", "measures.csv", "progress.json"):
         assert os.path.getsize(tmp_path / name) > 0
     assert len([f for f in os.listdir(tmp_path / "snapshots") if f.endswith(".vtu")]) == 5
+
+
+def test_a_resume_that_does_not_match_the_run_is_refused_and_a_fresh_run_clears_the_old_one(tmp_path):
+    """Resuming with another fps (another frame spacing) is refused by name; a fresh run in a
+    used folder removes its progress.json and checkpoints, so a later resume cannot pick up
+    the earlier run's state."""
+    kw = dict(duration=0.004, fps=1000.0, frames=False, snapshots=False, movie=False, quiet=True,
+              checkpoint_every=2)
+    sim, _ = bed()
+    run_scene(sim, str(tmp_path), **kw)
+    assert os.path.exists(tmp_path / "progress.json")
+    sim, _ = bed()
+    with pytest.raises(ValueError, match="steps_per_frame"):
+        run_scene(sim, str(tmp_path), resume=True, **{**kw, "fps": 500.0})
+    sim, _ = bed()
+    SceneRunner(sim, [Stage("x", steps=10)], str(tmp_path), progress=False)
+    assert not [f for f in os.listdir(tmp_path) if f == "progress.json" or f.startswith("checkpoint_")]
+    with pytest.raises(ValueError, match="finite number > 0"):
+        run_scene(bed()[0], str(tmp_path), duration=float("nan"))
+
+
+def test_the_readme_example_runs_in_a_fresh_process(tmp_path):
+    """run_scene as a script calls it, without td.init(): frames, CSV and movie are written."""
+    script = f"""
+import numpy as np, taichi_dem as td
+mat = td.Material()
+sim = td.Simulation(mat, td.Effects(rolling="sds"), dt=td.dt_fraction(mat, 20))
+sim.add_wall(td.PlaneWall((0, 0, 0), (0, 0, 1)))
+sim.add_particles([[0, 0, 0.0012], [0.0021, 0, 0.0012]])
+r = td.run_scene(sim, {str(tmp_path)!r}, duration=0.004, settle=0.002, fps=1000, width=64, height=48,
+                 renderer="software", quiet=True,
+                 measures={{"top_m": lambda snap, sim: float(snap["position"][:, 2].max())}})
+print(len(r["rows"]), sorted(k for k in r if k in ("mp4", "gif", "csv", "frames")))
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[-2] == "5 ['csv', 'frames', 'gif', 'mp4']"
+    assert open(tmp_path / "measures.csv").readline().strip().endswith(",touching_pairs,top_m")

@@ -175,7 +175,9 @@ def test_interrupted_drum_run_keeps_its_frames_and_resumes_to_the_same_result(tm
     a = load_npz(str(tmp_path / "whole" / "snapshots" / "state_00006.npz"))
     b = load_npz(str(cut / "snapshots" / "state_00006.npz"))
     np.testing.assert_array_equal(a["position"], b["position"])
-    assert [f for f in os.listdir(cut) if f.startswith("checkpoint_")] == [f"checkpoint_{resumed['steps']:010d}.npz"]
+    saved = json.load(open(cut / "progress.json"))
+    assert [f for f in os.listdir(cut) if f.startswith("checkpoint_")] == [saved["checkpoint"]]
+    assert saved["frames_done"] == 7 and td.Simulation.load(str(cut / saved["checkpoint"])).steps == resumed["steps"]
 
 
 def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_path):
@@ -229,3 +231,13 @@ def test_column_collapse_spreads_along_the_channel_and_its_gate_stops_horizontal
     assert np.all(np.abs(p[:, 1]) + rad < o.depth / 2 + 0.05 * rad)
     assert r["rows"][-1]["runout_m"] > o.column_width + 4 * o.grain_radius
     assert 0.6 < r["settled_aspect"] < 1.4                 # settled near the asked-for a = 1
+
+
+@pytest.mark.parametrize("frames", [1, 5])
+def test_the_collision_scene_writes_the_frames_asked_for_and_the_same_outcome(tmp_path, frames):
+    o = collision.CollisionOptions(frames=frames, out=str(tmp_path), renderer="software")
+    r = collision.run(o)
+    assert sorted(os.listdir(tmp_path / "frames")) == [f"frame_{k:05d}.png" for k in range(frames)]
+    plain = collision.run(dataclasses.replace(o, frames=0))
+    assert r["wall"].tangential_velocity == plain["wall"].tangential_velocity
+    assert r["wall"].spin == plain["wall"].spin

@@ -32,7 +32,7 @@ from ..material import Effects, Material
 from ..mesh_wall import MeshWall
 from ..recorder import Recorder
 from ..render import COLORINGS, RENDERERS, Camera, make_renderer
-from ..runner import SceneRunner, Stage
+from ..runner import SceneRunner, Stage, steps_per_frame
 from ..simulation import Simulation
 from ..walls import PlaneWall
 from .options import check_choices, finite_positive, option, require
@@ -153,15 +153,16 @@ def build(o: CollapseOptions, material: Material | None = None):
 
 def stages(o: CollapseOptions, mat: Material, gate_index: int, dt: float) -> list:
     """Settle behind the gate; open it (Table 1's coefficients from here on); let it stop at
-    horizontal and the grains run out."""
+    horizontal and the grains run out, to ``duration`` rounded to whole frames."""
     def open_gate(sim):
         sim.set_material(mat)
         sim.set_drum_speed(gate_index, o.gate_speed)
 
     opening = int(round(o.opening_time / dt))
+    recorded = int(round(o.duration * o.fps)) * steps_per_frame(o.fps, dt)
     return [Stage("settling", o.settle, frames=False),
             Stage("opening", steps=opening, start=open_gate),
-            Stage("running out", steps=max(0, int(round(o.duration / dt)) - opening),
+            Stage("running out", steps=max(0, recorded - opening),
                   start=lambda sim: sim.set_drum_speed(gate_index, 0.0))]
 
 

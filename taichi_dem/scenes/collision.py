@@ -32,8 +32,8 @@ class CollisionOptions:
     speed: float = option(0.2, "impact speed [m/s], > 0")
     angle: float = option(80.0, "oblique impact angle from the wall normal [deg], in [0, 90)")
     dt_fraction: float = option(50.0, "time step dt = t_c / dt_fraction, > 0")
-    frames: int = option(8, "frames of the oblique impact to write, >= 0 (spread evenly from its start to "
-                            "its end: one or two fewer where the steps do not divide)")
+    frames: int = option(8, "frames of the oblique impact to write, >= 0 (evenly spaced from first contact "
+                            "until the grain has left)")
     renderer: str = option("auto", "auto: GGUI where Vulkan works, else the software renderer", RENDERERS)
     out: str = option(os.path.join("renders", "collision"), "output folder for the frames")
 
@@ -60,9 +60,13 @@ def run(o: CollisionOptions | None = None, material: Material | None = None) -> 
         r = mat.radius
         camera = Camera.framing((-4 * r, -r, -3 * r), (4 * r, r, 5 * r), view=(0, 1, 0), gravity=(0, 0, -1),
                                 width=400, height=300)
-        every = max(1, math.ceil(steps / max(o.frames - 1, 1)))
-        runner = SceneRunner(sim, [Stage("oblique impact", steps=steps)], o.out, fps=1.0 / (every * dt),
-                             checkpoint_every=0, progress=False, label="collision")
+        # o.frames frames, evenly spaced from the first contact to at least `steps` later (the
+        # grain flies free by then: a few steps more do not change what it leaves with)
+        every = max(1, math.ceil(steps / (o.frames - 1))) if o.frames > 1 else steps
+        stages = ([Stage("oblique impact", steps=every * (o.frames - 1))] if o.frames > 1 else
+                  [Stage("start", steps=0), Stage("oblique impact", steps=steps, frames=False)])
+        runner = SceneRunner(sim, stages, o.out, fps=1.0 / (every * dt), checkpoint_every=0, progress=False,
+                             label="collision")
         rec = Recorder(o.out, sim, make_renderer(o.renderer, camera, 1, origin=camera.target), "uniform",
                        npz=False, vtk=False, name="oblique")
         runner.run(rec)
