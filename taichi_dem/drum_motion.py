@@ -20,7 +20,8 @@ class DrumMotion:
 
     def check(self, wall):
         if wall not in self.speeds:
-            raise ValueError(f"wall must be the index of a Drum or MeshWall, one of {sorted(self.speeds)}, "
+            raise ValueError(f"wall must be the index of a Drum, a MeshWall or a PlaneWall with an axis (the "
+                             f"walls that turn), one of {sorted(self.speeds)}, "
                              f"got {wall!r}")
 
     def set_speed(self, wall: int, angular_velocity, step: int, dt: float) -> float:

@@ -8,7 +8,6 @@ steps after it sees the angle ``turn_angle + omega dt k``). A grain's
 centre is turned into a mesh's frame, tested against the features there, and
 the contact normal turned back.
 """
-import math
 
 import numpy as np
 import taichi as ti
@@ -16,47 +15,10 @@ import taichi as ti
 from .contacts.grid import hash_cell
 from .fields import FieldGroup
 from .mesh_topology import topology, triangle_grid
+from .wall_motion import Turning
 
 N_FEATURES_PER_FACE = 7          # a face, its 3 edges, its 3 corners
 
-
-# pi/2 in two parts (Cody-Waite): k * PIO2_HI is exact for |k| < 2^20
-PIO2_HI = 1.5707963267341256
-PIO2_LO = 6.077100506506192e-11
-# Taylor coefficients of cos and sin in r^2, to r^16 and r^17: error < 1e-17 for |r| <= pi/4
-COS_TERMS = tuple((-1) ** k / math.factorial(2 * k) for k in range(9))
-SIN_TERMS = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(9))
-
-
-@ti.func
-def cos_sin(t, real: ti.template()):
-    """``(cos t, sin t)`` in precision ``real``, by range reduction to [-pi/4, pi/4] and Taylor
-    series: the same arithmetic on every backend (SPIR-V, for Vulkan, has no f64 cos or
-    sin, and the GPU path must follow the CPU's to the bit)."""
-    k = ti.round(t / real(PIO2_HI + PIO2_LO))
-    r = (t - k * real(PIO2_HI)) - k * real(PIO2_LO)
-    r2 = r * r
-    c = real(COS_TERMS[8])
-    s = real(SIN_TERMS[8])
-    for m in ti.static(range(7, -1, -1)):            # Horner
-        c = c * r2 + real(COS_TERMS[m])
-        s = s * r2 + real(SIN_TERMS[m])
-    s *= r
-    q = ti.cast(k, ti.i32) & 3                        # t = r + q pi/2 (mod 2 pi)
-    cos_t, sin_t = c, s
-    if q == 1:
-        cos_t, sin_t = -s, c
-    elif q == 2:
-        cos_t, sin_t = -c, -s
-    elif q == 3:
-        cos_t, sin_t = s, -c
-    return cos_t, sin_t
-
-
-@ti.func
-def rotate(v, axis, cos_t, sin_t):
-    """``v`` turned by the angle (cos, sin) about unit ``axis`` (Rodrigues)."""
-    return v * cos_t + axis.cross(v) * sin_t + axis * (axis.dot(v) * (1 - cos_t))
 
 
 @ti.func
@@ -266,63 +228,16 @@ class MeshGeometry:
 
 
 @ti.data_oriented
-class MeshSet:
-    """Every mesh wall of a simulation and their motion (per mesh: centre, axis, speed,
-    and the angle and step count of its last speed change)."""
+class MeshSet(Turning):
+    """Every mesh wall of a simulation and their motion (:class:`~taichi_dem.wall_motion.Turning`:
+    per mesh its centre, axis, speed, and the angle and step count of its last speed change)."""
 
     def __init__(self, walls, cell: float, real, rows):
-        self.walls = [w for w in walls]
+        super().__init__(walls, real)
         self.meshes = [MeshGeometry(w, cell, real) for w in self.walls]
         self.rows = tuple(rows)              # each mesh's row of the coefficient table
-        self.n = len(self.meshes)
-        self.real = real
-        self._dtype = np.float32 if real == ti.f32 else np.float64
-        self._groups = []
-        if self.n:
-            # one tree per field, and no struct: on Vulkan a host write to a struct with an i32
-            # member rounded its f64 members to f32
-            def own(declare, dtype):
-                group = FieldGroup()
-                field = declare(group, dtype, (self.n,))
-                group.finalize()
-                self._groups.append(group)
-                return field
-            self.center = own(FieldGroup.vector, real)        # rotation centre, rel. to the origin [m]
-            self.axis = own(FieldGroup.vector, real)          # unit axis
-            self.omega = own(FieldGroup.scalar, real)         # angular velocity [rad/s]
-            self.turn_angle = own(FieldGroup.scalar, real)    # angle at the last speed change [rad]
-            self.since_turn = own(FieldGroup.scalar, ti.i32)  # steps from then to the launch start
-
-    def load(self, origin, speeds, turns, step: int):
-        """Write the motion: centres relative to ``origin``, speeds [rad/s], and per mesh
-        the (angle [rad], step) of its last speed change, the next launch starting at ``step``."""
-        if self.n:
-            self.center.from_numpy((np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype))
-            self.axis.from_numpy(np.array([w.axis for w in self.walls], dtype=self._dtype))
-            self.omega.from_numpy(np.array(speeds, dtype=self._dtype))
-            self.turn_angle.from_numpy(np.array([a for a, _ in turns], dtype=self._dtype))
-            self.since_turn.from_numpy(np.array([step - since for _, since in turns], dtype=np.int32))
 
     def destroy(self):
         for m in self.meshes:
             m.destroy()
-        for group in self._groups:
-            group.destroy()
-
-    @ti.func
-    def turn(self, w: ti.template(), step, dt):
-        """``(cos, sin)`` of mesh ``w``'s angle ``step`` steps into the launch: counted from its
-        last speed change, so the same step gets the same bits however the run was cut into
-        launches (resumed, re-sorted)."""
-        steps = ti.cast(self.since_turn[w] + step, self.real)
-        return cos_sin(self.turn_angle[w] + self.omega[w] * dt * steps, self.real)
-
-    @ti.func
-    def to_mesh(self, w: ti.template(), r, cos_t, sin_t):
-        """A point ``r`` (simulation frame) in mesh ``w``'s frame."""
-        return rotate(r - self.center[w], self.axis[w], cos_t, -sin_t)
-
-    @ti.func
-    def to_world(self, w: ti.template(), v, cos_t, sin_t):
-        """A direction in mesh ``w``'s frame, back in the simulation's frame."""
-        return rotate(v, self.axis[w], cos_t, sin_t)
+        super().destroy()

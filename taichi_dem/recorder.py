@@ -25,6 +25,7 @@ from .render import overlay
 from .render.camera import mesh_outline, outline_edges
 from .render.colors import grain_colors
 from .render.movie import write_gif, write_mp4
+from .walls import Drum
 
 BASE_COLUMNS = ("frame", "time_s", "kinetic_energy_J", "mean_speed_m_s", "max_speed_m_s", "touching_pairs")
 
@@ -141,7 +142,7 @@ class Recorder:
                 if k not in self._edges:
                     self._edges[k] = outline_edges(wall)
                 lines.append(mesh_outline(wall, self.sim.drum_angle(k), self._edges[k]))
-            elif hasattr(wall, "axis") and drum is None:
+            elif isinstance(wall, Drum) and drum is None:
                 drum, drum_angle = wall, self.sim.drum_angle(k)
         return drum, drum_angle, (np.concatenate(lines) if lines else None)
 

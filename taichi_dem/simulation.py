@@ -24,7 +24,8 @@ from .mesh_wall import MeshWall
 from .periodic import Periodic, parse_periodic
 from .startup_checks import check_inside_walls, warn_initial_overlaps
 from .state import ParticleState
-from .walls import WALL_TYPES, Drum, WallSet, check_wall_material
+from .wall_motion import Turning
+from .walls import WALL_TYPES, Drum, PlaneWall, WallSet, check_wall_material
 from .workers import WorkerTeam, team_size
 
 PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
@@ -120,7 +121,7 @@ class Simulation:
         timestep.check_dt(self.dt, self.material, self.effects, walls=own)
         self.walls.append(wall)
         k = len(self.walls) - 1
-        if isinstance(wall, (Drum, MeshWall)):
+        if isinstance(wall, (Drum, MeshWall)) or (isinstance(wall, PlaneWall) and wall.turns):
             self.drums.add(k, wall.angular_velocity)
         return k
 
@@ -160,12 +161,13 @@ class Simulation:
             self._write_coefficients()
 
     def set_drum_speed(self, wall: int, angular_velocity: float):
-        """Set the angular velocity [rad/s] of the drum or mesh wall added as wall index ``wall``."""
+        """Set the angular velocity [rad/s] of the drum, mesh wall or plane with an axis added as
+        wall index ``wall``."""
         omega = self.drums.set_speed(wall, angular_velocity, self.steps, self.dt)
         if self._built and wall in self._drum_order:
             self._wall_set.set_omega(self._drum_order[wall], omega)
         elif self._built:
-            self._write_mesh_motion()
+            self._write_wall_motion()
 
     def drum_speed(self, wall: int) -> float:
         """Angular velocity [rad/s] of drum (or mesh wall) ``wall``."""
@@ -224,9 +226,12 @@ class Simulation:
         self._mesh_walls = [k for k, w in enumerate(self.walls) if isinstance(w, MeshWall)]
         self._meshes = MeshSet([self.walls[k] for k in self._mesh_walls], cell_size, self.real,
                                [self._coefs.wall_rows[k][0] for k in self._mesh_walls])
+        self._turning_planes = [k for k, w in enumerate(self.walls) if isinstance(w, PlaneWall) and w.turns]
+        self._plane_motion = Turning([self.walls[k] for k in self._turning_planes], self.real)
         g = self._group = FieldGroup()
         self.state = ParticleState(g, n, self.real)
-        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, self._coefs.wall_rows)
+        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, self._coefs.wall_rows,
+                                 self._plane_motion)
         self._drum_order = {k: m for m, k in enumerate(
             k for k, w in enumerate(self.walls) if isinstance(w, Drum))}
         self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
@@ -242,7 +247,7 @@ class Simulation:
         self._wall_set.load(origin=self.origin)
         for k, m in self._drum_order.items():
             self._wall_set.set_omega(m, self.drums.speeds[k])
-        self._write_mesh_motion()
+        self._write_wall_motion()
         self.periodic.load()
         self._write_coefficients()
         self._reset_flags()
@@ -271,11 +276,13 @@ class Simulation:
         """CPU workers for n grains: one per thread, one for scenes too small to share."""
         return 1 if n < backend.WORKERS_FROM else team_size(backend.cpu_threads())
 
-    def _write_mesh_motion(self):
-        """The mesh walls' speeds, and their angles now (where the next launch starts)."""
-        if self._meshes.n:
-            self._meshes.load(self.origin, [self.drums.speeds[k] for k in self._mesh_walls],
-                              [self.drums.turns[k] for k in self._mesh_walls], self.steps)
+    def _write_wall_motion(self):
+        """The mesh walls' and turning planes' speeds, and their angles now (where the next
+        launch starts)."""
+        for motion, walls in ((self._meshes, self._mesh_walls), (self._plane_motion, self._turning_planes)):
+            if motion.n:
+                motion.load(self.origin, [self.drums.speeds[k] for k in walls],
+                            [self.drums.turns[k] for k in walls], self.steps)
 
     def _write_coefficients(self):
         self._coefs.write(self.material, self.dt, self.skin, self.effects.gravity)
@@ -301,7 +308,7 @@ class Simulation:
         ``(count, feature, history)``)."""
         for name, values in wall_history.items():
             getattr(self._wall_set, name).from_numpy(values)
-        self._write_mesh_motion()
+        self._write_wall_motion()
         self.contacts.restore(count_, partner, history, mesh_lists)
 
     def _sort(self):
@@ -325,7 +332,8 @@ class Simulation:
         builds many simulations in one process should destroy each one it is done with."""
         if not self._built:
             return
-        for holder in (self.contacts, self._wall_set._params, self._meshes, self._coefs, self._group):
+        for holder in (self.contacts, self._wall_set._params, self._meshes, self._plane_motion, self._coefs,
+                       self._group):
             if holder is not None:
                 holder.destroy()
         self._built = False
@@ -374,7 +382,7 @@ class Simulation:
             done = code >> 2
             self.steps += done
             remaining -= done
-            self._write_mesh_motion()
+            self._write_wall_motion()
             if code & stepping.NONFINITE:
                 self._raise_nonfinite()
             if self._resort_every and self.steps % self._resort_every == 0:

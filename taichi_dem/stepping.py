@@ -48,7 +48,7 @@ def grain_loads(sim: ti.template(), pool: ti.template(), meshes: ti.template(), 
     c = sim.coef[0]
     force, torque = own_pair_loads(i, sim.state, pool, sim.periodic, c, sim.effects)
     if ti.static(sim._wall_set.n_surfaces > 0):
-        f_w, t_w = wall_loads(i, sim.state, sim._wall_set, sim.coef, sim.effects)
+        f_w, t_w = wall_loads(i, step, sim.state, sim._wall_set, sim.coef, sim.effects)
         force += f_w
         torque += t_w
     if ti.static(sim._meshes.n > 0):

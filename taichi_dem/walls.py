@@ -52,22 +52,49 @@ def wall_from_record(record: dict):
 
 @dataclasses.dataclass(frozen=True)
 class PlaneWall:
-    """Infinite static plane through ``point`` [m] with unit ``normal`` into the grains.
+    """Infinite plane through ``point`` [m] with unit ``normal`` into the grains; static, or
+    turning about ``axis`` through ``center``.
 
     Distance of a grain centre ``r``: ``h = (r - point) . normal``; overlap
     ``delta = R - h``; contact normal (wall to grain) ``n = normal``.
     ``material``: a :class:`Material` whose contact coefficients the grain-wall
     contacts use (its density and radius do not apply); ``None``: the grains'.
+
+    ``axis`` (a unit vector; ``None``: a static plane, the default) makes the plane
+    turn at ``angular_velocity`` [rad/s], right-handed about the axis through ``center``
+    (default: ``point``), as a drum does: a tilting table (an axis in the plane), a
+    turntable (the axis along the normal). After turning by ``theta`` the plane goes
+    through ``center + R(theta) (point - center)`` with normal ``R(theta) normal``, and
+    its velocity at a contact point ``p`` is ``Omega axis x (p - center)``; change the
+    speed during a run with ``Simulation.set_drum_speed``. A static plane costs no
+    turning arithmetic.
     """
 
     point: tuple = (0.0, 0.0, 0.0)
     normal: tuple = (0.0, 0.0, 1.0)
     material: Material | None = None
+    axis: tuple | None = None
+    center: tuple | None = None
+    angular_velocity: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "point", finite_vector("point", self.point))
         object.__setattr__(self, "normal", unit_vector("normal", self.normal))
         _check_material(self.material)
+        object.__setattr__(self, "angular_velocity", real("angular_velocity", self.angular_velocity))
+        if self.axis is None:
+            if self.center is not None or self.angular_velocity != 0.0:
+                raise ValueError("PlaneWall: center and angular_velocity need an axis to turn about "
+                                 "(axis=None is a static plane)")
+            return
+        object.__setattr__(self, "axis", unit_vector("axis", self.axis))
+        object.__setattr__(self, "center", self.point if self.center is None
+                           else finite_vector("center", self.center))
+
+    @property
+    def turns(self) -> bool:
+        """True for a plane with an axis (turning, or able to)."""
+        return self.axis is not None
 
     @property
     def n_surfaces(self) -> int:
@@ -176,14 +203,15 @@ class WallSet:
     """Fields of the walls of one simulation, and a contact history per grain and surface.
 
     ``planes`` / ``drums``: struct fields of the wall parameters (in the
-    simulation's precision, so f64 runs keep f64 geometry). ``xi_t``,
+    simulation's precision, so f64 runs keep f64 geometry); a plane's point and normal
+    are as given, turned each step for a plane with an axis (``turning_planes``). ``xi_t``,
     ``theta_r`` and ``theta_tw``: (N, surfaces) histories, allocated only when
     the effect is on. ``plane_row`` / ``drum_row`` / ``drum_end_row``: each
     wall's row of the simulation's coefficient field (``rows[k]``: the rows of
     wall k's ``surface_materials``; 0 = the grains').
     """
 
-    def __init__(self, group, walls, n_particles, real, effects, rows):
+    def __init__(self, group, walls, n_particles, real, effects, rows, plane_motion):
         vec = ti.types.vector(3, real)
         self._dtype = np.float32 if real == ti.f32 else np.float64
         self.walls = tuple(walls)
@@ -194,6 +222,11 @@ class WallSet:
         self.drum_end_row = tuple(rows[k][1] for k, w in enumerate(walls) if isinstance(w, Drum))
         self.n_planes = len(self.planes)
         self.n_drums = len(self.drums)
+        # the turning planes' motion (a Turning of the planes with an axis, made before the
+        # group); plane_turn[w]: plane w's index in it, or -1 (static)
+        self.turning_planes = plane_motion
+        self.plane_turn = tuple(int(np.cumsum([p.turns for p in self.planes])[w] - 1) if p.turns else -1
+                                for w, p in enumerate(self.planes))
         # surface slots: planes first, then 3 (or 1) per drum
         self.drum_slot = []
         slot = self.n_planes

@@ -152,3 +152,124 @@ def test_rolling_resistance_holds_grain_in_drum_at_atan_mu_r():
     assert np.mean(angles[20:]) == pytest.approx(theta, rel=0.05)
     assert np.max(np.abs(np.array(angles[20:]) - theta)) < 0.2 * theta
     assert np.mean(spins[20:]) == pytest.approx(omega * drum.radius / mat.radius, rel=1e-2)
+
+
+def tilting_table(mat, omega=0.0, sim_kw=None):
+    """A grain resting at overlap m g / k_n on the plane z = 0, which can tilt about the y
+    axis through the contact point's foot (its right-handed turn lowers +x)."""
+    sim = td.Simulation(mat, td.Effects(rolling="sds"), dt=td.dt_fraction(mat, 20), **(sim_kw or {}))
+    k = sim.add_wall(td.PlaneWall((0, 0, 0), (0, 0, 1), axis=(0, 1, 0), angular_velocity=omega))
+    sim.add_particles([[0.0, 0.0, mat.radius - mat.mass() * 9.81 / mat.k_n]])
+    return sim, k
+
+
+def slope_frame(theta):
+    """Down-slope tangent and normal of the plane z = 0 turned by theta about +y."""
+    return np.array([math.cos(theta), 0, -math.sin(theta)]), np.array([math.sin(theta), 0, math.cos(theta)])
+
+
+def test_a_tilting_table_holds_a_grain_to_atan_mu_r_and_then_it_rolls_as_the_closed_form():
+    """The plane tilts at Omega = 0.5 rad/s. Held (once the start's transient, ~50 ms, has
+    died away), the grain's rolling spring winds up as the
+    moment m g R sin(theta) it must carry grows: it creeps down the slope at
+    m g R^2 Omega cos(theta) / k_r (5.1e-5 m/s). At tan(theta*) = mu_r the moment reaches
+    mu_r R N and the grain rolls, its speed along the turning plane growing as
+    5/7 g (sin(theta) - mu_r cos(theta)), so at theta:
+    v = 5/7 g / Omega (cos(theta*) - cos(theta) - mu_r (sin(theta) - sin(theta*))) + creep.
+    (The turning frame's own terms are below 1e-3 of these.) A plane whose normal did not turn,
+    or whose velocity were left out, would give no rolling at all or drag the grain along."""
+    mat = td.Material()
+    omega, g, R = 0.5, 9.81, mat.radius
+    sim, k = tilting_table(mat)
+    sim.step(20000)                                        # at rest on the level table
+    sim.set_drum_speed(k, omega)
+    theta_star = math.atan(mat.mu_r)
+    creep = mat.mass() * g * R**2 * omega * math.cos(theta_star) / mat.k_r
+    rows = []
+    for _ in range(40):
+        sim.step(1000)
+        s = sim.snapshot()
+        theta = sim.drum_angle(k)
+        t, n = slope_frame(theta)
+        v_rel = s["velocity"][0] @ t - omega * (s["position"][0] @ n)   # speed along the turning plane
+        rows.append((theta, v_rel))
+    held = [v for th, v in rows if 0.5 * theta_star < th < 0.9 * theta_star]   # after the start's transient
+    assert len(held) >= 8 and np.allclose(held, creep, rtol=0.03), (held, creep)
+    assert rows[-1][0] == pytest.approx(40000 * omega * sim.dt, rel=1e-12)
+
+    def closed(theta):
+        return 5 / 7 * g / omega * (math.cos(theta_star) - math.cos(theta)
+                                    - mat.mu_r * (math.sin(theta) - math.sin(theta_star))) + creep
+    # rolling: near theta* the speed grows as (theta - theta*)^2, so an onset 0.1 deg off would
+    # be 15 % off at the end
+    rolling = [(th, v) for th, v in rows if th > theta_star + math.radians(0.4)]
+    assert len(rolling) >= 8
+    for th, v in rolling:
+        assert v == pytest.approx(closed(th), rel=0.02), math.degrees(th)
+    assert rows[-1][1] == pytest.approx(closed(rows[-1][0]), rel=0.01)
+
+
+def test_a_plane_turned_and_stopped_bounces_a_grain_as_the_static_plane_at_that_angle():
+    """Turned by 0.3 rad about an axis off the plane, then stopped: a grain dropped on it
+    bounces as on a PlaneWall built at the turned point and normal (same restitution and
+    contact time, to round-off: the turn's cos and sin are this code's own series)."""
+    mat = td.Material()
+    axis = np.array([0.0, 1.0, 0.0])
+    centre = np.array([0.0, 0.0, -0.01])
+    angle = 0.3
+    c, s_ = math.cos(angle), math.sin(angle)
+    turn = np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]])        # about +y
+    n_turned = turn @ np.array([0.0, 0.0, 1.0])
+    p_turned = centre + turn @ (np.zeros(3) - centre)
+    start = p_turned + n_turned * (mat.radius + 1e-5)
+    v0 = -0.1 * n_turned
+    runs = []
+    for wall in ("turned", "static"):
+        sim = td.Simulation(mat, td.Effects(rolling="sds", gravity=None), dt=td.dt_fraction(mat, 50))
+        if wall == "turned":
+            k = sim.add_wall(td.PlaneWall((0, 0, 0), (0, 0, 1), axis=tuple(axis), center=tuple(centre),
+                                          angular_velocity=angle / (1000 * sim.dt)))
+            sim.add_particles([start + 0.02 * n_turned], velocity=[[0, 0, 0]])
+            sim.step(1000)                                  # the grain far above, not moving
+            sim.set_drum_speed(k, 0.0)
+            assert sim.drum_angle(k) == pytest.approx(angle, rel=1e-12)
+            sim = _moved(sim, start, v0)
+        else:
+            sim.add_wall(td.PlaneWall(tuple(p_turned), tuple(n_turned)))
+            sim.add_particles([start], velocity=[v0])
+        sim.step(3000)
+        runs.append(sim.snapshot())
+    np.testing.assert_allclose(runs[0]["velocity"], runs[1]["velocity"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(runs[0]["angular_velocity"], runs[1]["angular_velocity"], rtol=0, atol=1e-9)
+    assert runs[1]["velocity"][0] @ n_turned > 0.09                       # it did bounce
+
+
+def _moved(sim, position, velocity):
+    """The simulation with its one grain put at ``position`` moving at ``velocity`` (through
+    its state dict, as a checkpoint would carry it; positions there are relative to the
+    simulation's origin)."""
+    state = sim.state_dict()
+    arrays = state["arrays"]
+    origin = np.asarray(state["config"]["origin"], float)
+    arrays["state_position"] = np.array([position - origin], dtype=arrays["state_position"].dtype)
+    arrays["state_velocity"] = np.array([velocity], dtype=arrays["state_velocity"].dtype)
+    return td.Simulation.from_state_dict(state)
+
+
+def test_a_tilting_table_resumes_bit_for_bit_and_static_planes_cannot_be_turned(tmp_path):
+    mat = td.Material()
+    a, k = tilting_table(mat, omega=0.8)
+    a.step(3000)
+    a.save(str(tmp_path / "tilt.npz"))
+    a.step(3000)
+    b = td.Simulation.load(str(tmp_path / "tilt.npz"))
+    b.step(3000)
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(a.snapshot()[key], b.snapshot()[key])
+    assert b.drum_angle(k) == pytest.approx(0.8 * 6000 * a.dt, rel=1e-12)
+    with pytest.raises(ValueError, match="need an axis to turn about"):
+        td.PlaneWall(angular_velocity=1.0)
+    sim = td.Simulation()
+    k = sim.add_wall(td.PlaneWall())
+    with pytest.raises(ValueError, match="PlaneWall with an axis"):
+        sim.set_drum_speed(k, 1.0)

@@ -32,19 +32,33 @@ def wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), wa
 
 
 @ti.func
-def wall_loads(i, state: ti.template(), walls: ti.template(), coef: ti.template(), fx: ti.template()):
-    """Force and torque on grain i from every wall surface of the scene; each wall's
-    contacts use its row of the coefficient field ``coef`` (row 0: the grains')."""
+def wall_loads(i, step, state: ti.template(), walls: ti.template(), coef: ti.template(), fx: ti.template()):
+    """Force and torque on grain i, ``step`` steps into the launch, from every wall surface of
+    the scene; each wall's contacts use its row of the coefficient field ``coef`` (row 0: the
+    grains')."""
     zero = ti.Vector.zero(state.real, 3)
     force = zero
     torque = zero
     r_i = state.position[i]
     radius_i = state.radius[i]
     for w in ti.static(range(walls.n_planes)):
+        point = walls.plane[w].point
         normal = walls.plane[w].normal
+        v_wall = zero
+        omega_wall = zero
+        if ti.static(walls.plane_turn[w] >= 0):
+            # a turning plane: its point and normal turned about its axis, its velocity there
+            k = ti.static(walls.plane_turn[w])
+            turning = walls.turning_planes
+            cos_t, sin_t = turning.turn(k, step, coef[0].dt)
+            centre = turning.center[k]
+            point = centre + turning.to_world(k, point - centre, cos_t, sin_t)
+            normal = turning.to_world(k, normal, cos_t, sin_t)
+            omega_wall = turning.omega[k] * turning.axis[k]
+            v_wall = omega_wall.cross(r_i - radius_i * normal - centre)
         c = coef[ti.static(walls.plane_row[w])]
-        f, t = wall_contact(i, w, plane_overlap(walls.plane[w].point, normal, r_i, radius_i),
-                             normal, zero, zero, state, walls, c, fx)
+        f, t = wall_contact(i, w, plane_overlap(point, normal, r_i, radius_i),
+                             normal, v_wall, omega_wall, state, walls, c, fx)
         force += f
         torque += t
     for d in ti.static(range(walls.n_drums)):

@@ -59,7 +59,7 @@ class DrumCamera:
         """Frame any scene: the box of the grains (as they are now) and of every wall with an
         extent (a drum, a mesh: ``wall.bounds()``; planes have none), gravity down the image.
         ``view`` [3-vector]: where to look; default along the first drum's or turning mesh's
-        axis (one not along gravity), else along +y (or +x when gravity is along y)."""
+        axis (or a turning plane's; one not along gravity), else along +y (or +x when gravity is along y)."""
         snap = sim.snapshot()
         boxes = [(snap["position"] - snap["radius"][:, None], snap["position"] + snap["radius"][:, None])]
         boxes += [b for b in (w.bounds() for w in sim.walls) if b is not None]
@@ -70,7 +70,7 @@ class DrumCamera:
         hi = np.max(np.concatenate([b[1] for b in boxes]), axis=0)
         gravity = sim.effects.gravity if sim.effects.gravity is not None else (0.0, 0.0, -1.0)
         if view is None:
-            view = next((w.axis for w in sim.walls if hasattr(w, "axis") and
+            view = next((w.axis for w in sim.walls if getattr(w, "axis", None) is not None and
                          np.linalg.norm(np.cross(w.axis, gravity)) > 1e-6 * np.linalg.norm(gravity)), None)
         if view is None:
             g = np.asarray(gravity, float) / np.linalg.norm(gravity)
