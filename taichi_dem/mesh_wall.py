@@ -108,7 +108,9 @@ class MeshWall:
         return (self.material,)
 
     def bounds(self):
-        """(lo, hi) [m]: the box around the mesh; for a turning mesh, around all it sweeps."""
+        """(lo, hi) [m]: the box around the mesh as given; for a mesh built turning
+        (``angular_velocity`` not 0), around all it sweeps. A mesh set turning later by
+        ``Simulation.set_drum_speed`` is boxed as built."""
         if self.angular_velocity == 0.0:
             return self.vertices.min(axis=0), self.vertices.max(axis=0)
         rel = self.vertices - np.asarray(self.center)

@@ -241,7 +241,8 @@ def run_scene(sim: Simulation, out: str, duration: float, *, settle: float = 0.0
         measures: ``{column: f(snapshot, sim) -> number}`` added to each CSV row.
         frames / snapshots / movie: write PNG frames / NPZ and VTK snapshots / the movie.
         coloring, renderer, width, height: the pictures (``taichi_dem.render``).
-        view: where the camera looks (default: :meth:`Camera.for_scene`'s); ``camera``: one's own.
+        view: where the camera looks (default: :meth:`Camera.for_scene`'s, framing the grains as
+            they start and the walls); ``camera``: one's own.
         checkpoint_every: frames between checkpoints (0: none); ``resume``: continue the run in
             ``out`` from its last checkpoint (build the scene the same way first).
         quiet: no progress bar; ``name``: the movie's name and the bar's label.
@@ -252,10 +253,10 @@ def run_scene(sim: Simulation, out: str, duration: float, *, settle: float = 0.0
     from .render import Camera, make_renderer
     wall_start = time.perf_counter()
     ensure_initialized()
-    for name, value, least in (("duration", duration, "> 0"), ("settle", settle, ">= 0")):
+    for arg, value, least in (("duration", duration, "> 0"), ("settle", settle, ">= 0")):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or \
                 (value <= 0 if least == "> 0" else value < 0):
-            raise ValueError(f"{name} must be a finite number {least} [s], got {value!r}")
+            raise ValueError(f"{arg} must be a finite number {least} [s], got {value!r}")
     material = sim.material
     # the drum speed shown: the first wall built turning (the same on a resumed run)
     turning = next((k for k, omega in sorted(sim.drums.speeds.items()) if omega != 0.0), None)
@@ -269,7 +270,9 @@ def run_scene(sim: Simulation, out: str, duration: float, *, settle: float = 0.0
     sim = runner.sim
     pictures = None
     if frames:
-        camera = camera or Camera.for_scene(sim, view=view, width=width, height=height)
+        # framed on the grains as they started, so a resumed run's frames are the same
+        camera = camera or Camera.for_scene(sim, view=view, width=width, height=height,
+                                            grains=(runner.initial_position, sim.snapshot()["radius"]))
         pictures = make_renderer(renderer, camera, sim.n_particles, origin=camera.target)
     x0 = runner.initial_position[:, 0]
     rec = Recorder(out, sim, pictures, coloring, initial_h=x0 - x0.mean(), npz=snapshots,

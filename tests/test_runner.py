@@ -67,10 +67,10 @@ def bed(tmp_path=None):
 def test_settle_then_run_resumes_bit_for_bit_from_an_interruption_in_either_stage(tmp_path, monkeypatch):
     """Settling (strong damping, not recorded) then the run with the grains' own material:
     a run killed in the settling stage, resumed, killed again in the run stage and resumed
-    ends with the same CSV and the same state as the run left alone; the run stage used the
+    ends with the same CSV, frames and state as the run left alone; the run stage used the
     scene's material, not the settling one."""
-    kw = dict(duration=0.01, settle=0.012, fps=500.0, checkpoint_every=2, snapshots=True, frames=False,
-              movie=False, quiet=True)
+    kw = dict(duration=0.01, settle=0.012, fps=500.0, checkpoint_every=2, snapshots=True, frames=True,
+              renderer="software", width=64, height=48, movie=False, quiet=True)
     sim, mat = bed()
     whole = run_scene(sim, str(tmp_path / "whole"), **kw)
     assert whole["frames_taken"] == 6                # as settling ends, then every 2 ms: 5 more
@@ -103,6 +103,9 @@ def test_settle_then_run_resumes_bit_for_bit_from_an_interruption_in_either_stag
             assert json.load(open(os.path.join(cut, "progress.json")))["stages_begun"] == 1   # still settling
     assert open(os.path.join(cut, "measures.csv")).read() == open(tmp_path / "whole" / "measures.csv").read()
     assert resumed["steps"] == whole["steps"]
+    for k in range(6):             # the same pictures: the camera frames the grains as they started
+        assert open(os.path.join(cut, "frames", f"frame_{k:05d}.png"), "rb").read() == \
+            open(tmp_path / "whole" / "frames" / f"frame_{k:05d}.png", "rb").read()
     a = np.load(tmp_path / "whole" / "snapshots" / "state_00005.npz")
     b = np.load(os.path.join(cut, "snapshots", "state_00005.npz"))
     np.testing.assert_array_equal(a["position"], b["position"])

@@ -55,13 +55,18 @@ class DrumCamera:
         return cls(tuple(centre - distance * forward), tuple(centre), tuple(up), fov, int(width), int(height))
 
     @classmethod
-    def for_scene(cls, sim, view=None, width=800, height=600, fov=40.0, margin=1.12) -> "DrumCamera":
-        """Frame any scene: the box of the grains (as they are now) and of every wall with an
-        extent (a drum, a mesh: ``wall.bounds()``; planes have none), gravity down the image.
-        ``view`` [3-vector]: where to look; default along the first drum's or turning mesh's
-        axis (or a turning plane's; one not along gravity), else along +y (or +x when gravity is along y)."""
-        snap = sim.snapshot()
-        boxes = [(snap["position"] - snap["radius"][:, None], snap["position"] + snap["radius"][:, None])]
+    def for_scene(cls, sim, view=None, width=800, height=600, fov=40.0, margin=1.12,
+                  grains=None) -> "DrumCamera":
+        """Frame any scene: the box of the grains (as they are now, or ``grains`` = (centres
+        (N, 3), radii (N,)) [m]) and of every wall with an extent (a drum, a mesh:
+        ``wall.bounds()``; planes have none), gravity down the image. ``view`` [3-vector]:
+        where to look; default along the first wall axis (a drum's, a mesh's or a turning
+        plane's) that is not along gravity, else along +y (or +x when gravity is along y)."""
+        if grains is None:
+            snap = sim.snapshot()
+            grains = (snap["position"], snap["radius"])
+        position, radius = np.asarray(grains[0], float), np.asarray(grains[1], float)
+        boxes = [(position - radius[:, None], position + radius[:, None])]
         boxes += [b for b in (w.bounds() for w in sim.walls) if b is not None]
         boxes = [(np.atleast_2d(lo), np.atleast_2d(hi)) for lo, hi in boxes if np.size(lo)]
         if not boxes:
