@@ -11,36 +11,26 @@ import weakref
 import numpy as np
 import taichi as ti
 
-from . import backend, reorder, resume, stepping, timestep
-from .coefficients import CoefficientTable
-from .backend import serial_below
+from . import assembly, backend, resume, stepper, timestep
 from ._validate import choice, count, finite_vector, points, radii, real
-from .contacts.neighbours import NeighbourList, count_touching
+from .assembly import PRECISIONS
+from .contacts.neighbours import count_touching
 from .drum_motion import DrumMotion
-from .fields import FieldGroup
 from .material import Effects, Material
-from .mesh_geometry import MeshSet
 from .mesh_wall import MeshWall
-from .periodic import Periodic, parse_periodic
-from .startup_checks import check_inside_walls, warn_initial_overlaps
-from .state import ParticleState
-from .wall_motion import Turning
-from .walls import WALL_TYPES, Drum, PlaneWall, WallSet, check_wall_material
-from .workers import WorkerTeam, team_size
+from .periodic import parse_periodic
+from .stepper import NonFiniteStateError
+from .walls import WALL_TYPES, Drum, PlaneWall, check_wall_material
+from .workers import team_size
 
-PRECISIONS = {"f32": ti.f32, "f64": ti.f64}
+__all__ = ["NonFiniteStateError", "Simulation", "destroy_all"]
 _LIVE = weakref.WeakSet()     # every Simulation made in this process (for destroy_all)
-MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
 
 
 def destroy_all():
     """Destroy every simulation of this process (see :meth:`Simulation.destroy`)."""
     for sim in list(_LIVE):
         sim.destroy()
-
-
-class NonFiniteStateError(FloatingPointError):
-    """The state went non-finite; the message names the step, the grain and the quantity."""
 
 
 @ti.data_oriented
@@ -205,64 +195,7 @@ class Simulation:
         n = self.n_particles
         if n == 0:
             raise ValueError("add_particles before stepping: the simulation has no grains")
-        backend.ensure_initialized()
-        pos, vel, spin, angle, rad = (np.concatenate(a) for a in zip(*self._chunks))
-        r_min, r_max = float(rad.min()), float(rad.max())
-        if not self._resuming:
-            check_inside_walls(self.walls, pos, rad)
-        self.origin = np.asarray(self.origin_request if self.origin_request is not None else pos.mean(axis=0))
-        timestep.check_dt(self.dt, self.material, self.effects, radius=r_min, walls=self._wall_materials())
-        self.skin = 0.2 * r_min if self.skin_request is None else float(self.skin_request)
-        cell_size = 2.0 * r_max + self.skin
-        # grains in cell order (a resumed run gets its saved order from the checkpoint)
-        self._order = reorder.GrainOrder(n, cell_size, (a in (self.periodic_spec or {}) for a in "xyz"))
-        if self.sort_every and not self._resuming:
-            pos, vel, spin, angle, rad = self._order.start((pos, vel, spin, angle, rad))
-        self.real = PRECISIONS[self.precision]
-        self._on_cpu = backend.on_cpu()
-        workers = self._workers_for(n) if self._on_cpu else 1     # checked before the fields are declared
-        self._coefs = CoefficientTable(self.material, self.walls, self.effects)
-        # the meshes' fields first, in trees of their own (written as they are made)
-        self._mesh_walls = [k for k, w in enumerate(self.walls) if isinstance(w, MeshWall)]
-        self._meshes = MeshSet([self.walls[k] for k in self._mesh_walls], cell_size, self.real,
-                               [self._coefs.wall_rows[k][0] for k in self._mesh_walls])
-        self._turning_planes = [k for k, w in enumerate(self.walls) if isinstance(w, PlaneWall) and w.turns]
-        self._plane_motion = Turning([self.walls[k] for k in self._turning_planes], self.real)
-        g = self._group = FieldGroup()
-        self.state = ParticleState(g, n, self.real)
-        self._wall_set = WallSet(g, self.walls, n, self.real, self.effects, self._coefs.wall_rows,
-                                 self._plane_motion)
-        self._drum_order = {k: m for m, k in enumerate(
-            k for k, w in enumerate(self.walls) if isinstance(w, Drum))}
-        self.periodic = Periodic(g, self.periodic_spec, self.real, origin=self.origin)
-        self._rebuild_flag = g.scalar(ti.i32)
-        self._bad_grain = g.scalar(ti.i32)
-        self._steps_done = g.scalar(ti.i32)
-        self._active = g.scalar(ti.i32)              # GPU queue: 1 while the queued steps run
-        self._device_rebuilds = g.scalar(ti.i32)     # GPU queue: rebuilds the device ran
-        self._team = WorkerTeam(g, workers)
-        g.finalize()
-        self.coef = self._coefs.allocate(self.real)
-        self.state.load(pos - self.origin, vel, spin, angle, rad, self.material.density)
-        self._wall_set.load(origin=self.origin)
-        for k, m in self._drum_order.items():
-            self._wall_set.set_omega(m, self.drums.speeds[k])
-        self._write_wall_motion()
-        self.periodic.load()
-        self._write_coefficients()
-        self._reset_flags()
-        # renew the order during the run on the CPU only: on Vulkan, writing a grain field from
-        # the host (as a re-sort does) has overwritten the step flags of its field tree
-        self._resort_every = self.sort_every if self._on_cpu else 0
-        self._check_every = 8         # GPU: steps queued between rebuild launches (adapted per queue)
-        self._serial = n <= serial_below()
-        self.contacts = NeighbourList(self.state, self.periodic, self.effects, cell_size, self.skin,
-                                      self.contacts_per_grain, self._serial, meshes=self._meshes,
-                                      coef=self.coef)
-        self._built = True
-        self.contacts.rebuild(save_old=True)
-        if not self._resuming:
-            warn_initial_overlaps(self.pool, self.state.to_numpy(), self.periodic, ids=self._ids)
+        assembly.build_fields(self)
 
     def _reset_flags(self):
         """Clear the step flags (after the fields were written from the host: see build)."""
@@ -365,62 +298,7 @@ class Simulation:
     # ---------------------------------------------------------------- step
     def step(self, n: int = 1):
         """Advance ``n`` time steps."""
-        n = count("n", n)
-        self.build()
-        remaining = n
-        while remaining > 0:
-            batch = min(remaining, MAX_STEPS_PER_LAUNCH)
-            if self._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
-                batch = min(batch, self._resort_every - self.steps % self._resort_every)
-            if self._on_cpu:
-                code = stepping.advance_workers(self, self.pool, self.contacts.mesh_lists, batch)
-                if code < 0:
-                    raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
-                                       "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
-            else:
-                code = self._advance_queued(batch)
-            done = code >> 2
-            self.steps += done
-            remaining -= done
-            self._write_wall_motion()
-            if code & stepping.NONFINITE:
-                self._raise_nonfinite()
-            if self._resort_every and self.steps % self._resort_every == 0:
-                self._sort()
-            elif code & stepping.REBUILD:
-                # on the GPU the lists were rebuilt but did not fit: grow the pool from the
-                # lists saved before that rebuild
-                self.contacts.rebuild(save_old=self._on_cpu)
-
-    def _advance_queued(self, batch: int) -> int:
-        """Up to ``batch`` steps queued on the GPU, a rebuild launch after every
-        ``_check_every`` of them and at the end; one read-back."""
-        stepping.queue_start(self)
-        grid, pool = self.contacts.grid, self.pool
-        queued = min(batch, stepping.GPU_QUEUE)
-        while queued > 0:
-            for _ in range(min(self._check_every, queued)):
-                stepping.advance_queued(self, pool, self.contacts.mesh_lists)
-            queued -= self._check_every
-            stepping.rebuild_queued(self, grid, pool, self.contacts.mesh_lists)
-        code = stepping.queue_result(self)
-        done, rebuilds = (code >> 2) & 0x3FFF, code >> 16
-        self.contacts.rebuilds += rebuilds
-        # steps skipped after a rebuild is asked for: about half the check interval, so keep
-        # it near an eighth of the steps between rebuilds
-        self._check_every = max(1, min(stepping.GPU_CHECK_MAX, done // (8 * rebuilds) if rebuilds
-                                       else 2 * self._check_every))
-        return code & 0xFFFF
-
-    def _raise_nonfinite(self):
-        i = int(self._ids[int(self._bad_grain[None])])
-        snap = self.snapshot()
-        bad = [q for q in ("position", "velocity", "angular_velocity", "force", "torque")
-               if not np.all(np.isfinite(snap[q][i]))]
-        raise NonFiniteStateError(
-            f"non-finite state at step {self.steps} (t = {self.time:.6g} s): grain {i} has "
-            f"non-finite {', '.join(bad) or 'state'} (position {snap['position'][i].tolist()}); "
-            f"check dt against the stability bound and the initial overlaps")
+        stepper.step(self, count("n", n))
 
     # ---------------------------------------------------------------- output
     def touching_pairs(self) -> int:

@@ -1,0 +1,81 @@
+"""The host side of a step: launches, read-backs, and what follows them.
+
+``step(sim, n)`` runs ``n`` steps: on the CPU, launches of the worker kernel
+(``stepping.advance_workers``), each running steps until a rebuild or a non-finite
+state is flagged; on a GPU, queues of step and rebuild launches with one read-back
+(``advance_queued``). Between launches it counts the steps done, writes the turning
+walls' motion for the next launch, re-sorts the grains every ``sort_every`` steps,
+rebuilds (and grows) the neighbour lists, and stops the run with
+:class:`NonFiniteStateError` naming the first bad grain.
+"""
+import numpy as np
+
+from . import stepping
+
+MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
+
+
+class NonFiniteStateError(FloatingPointError):
+    """The state went non-finite; the message names the step, the grain and the quantity."""
+
+
+def step(sim, n: int):
+    """Advance ``sim`` by ``n`` time steps."""
+    sim.build()
+    remaining = n
+    while remaining > 0:
+        batch = min(remaining, MAX_STEPS_PER_LAUNCH)
+        if sim._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
+            batch = min(batch, sim._resort_every - sim.steps % sim._resort_every)
+        if sim._on_cpu:
+            code = stepping.advance_workers(sim, sim.pool, sim.contacts.mesh_lists, batch)
+            if code < 0:
+                raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
+                                   "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
+        else:
+            code = advance_queued(sim, batch)
+        done = code >> 2
+        sim.steps += done
+        remaining -= done
+        sim._write_wall_motion()
+        if code & stepping.NONFINITE:
+            raise_nonfinite(sim)
+        if sim._resort_every and sim.steps % sim._resort_every == 0:
+            sim._sort()
+        elif code & stepping.REBUILD:
+            # on the GPU the lists were rebuilt but did not fit: grow the pool from the
+            # lists saved before that rebuild
+            sim.contacts.rebuild(save_old=sim._on_cpu)
+
+
+def advance_queued(sim, batch: int) -> int:
+    """Up to ``batch`` steps queued on the GPU, a rebuild launch after every
+    ``sim._check_every`` of them and at the end; one read-back."""
+    stepping.queue_start(sim)
+    grid, pool = sim.contacts.grid, sim.pool
+    queued = min(batch, stepping.GPU_QUEUE)
+    while queued > 0:
+        for _ in range(min(sim._check_every, queued)):
+            stepping.advance_queued(sim, pool, sim.contacts.mesh_lists)
+        queued -= sim._check_every
+        stepping.rebuild_queued(sim, grid, pool, sim.contacts.mesh_lists)
+    code = stepping.queue_result(sim)
+    done, rebuilds = (code >> 2) & 0x3FFF, code >> 16
+    sim.contacts.rebuilds += rebuilds
+    # steps skipped after a rebuild is asked for: about half the check interval, so keep
+    # it near an eighth of the steps between rebuilds
+    sim._check_every = max(1, min(stepping.GPU_CHECK_MAX, done // (8 * rebuilds) if rebuilds
+                                  else 2 * sim._check_every))
+    return code & 0xFFFF
+
+
+def raise_nonfinite(sim):
+    """Raise :class:`NonFiniteStateError` for the first grain the step flagged."""
+    i = int(sim._ids[int(sim._bad_grain[None])])
+    snap = sim.snapshot()
+    bad = [q for q in ("position", "velocity", "angular_velocity", "force", "torque")
+           if not np.all(np.isfinite(snap[q][i]))]
+    raise NonFiniteStateError(
+        f"non-finite state at step {sim.steps} (t = {sim.time:.6g} s): grain {i} has "
+        f"non-finite {', '.join(bad) or 'state'} (position {snap['position'][i].tolist()}); "
+        f"check dt against the stability bound and the initial overlaps")
