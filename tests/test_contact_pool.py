@@ -119,7 +119,7 @@ def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
     trajectory to the bit (each grain's arithmetic is the same; the rebuild's atomics only
     fill lists that are sorted afterwards; loads are gathered in partner order), so a race
     between the workers, or a barrier that lets one run ahead, shows here."""
-    import taichi_dem.simulation as simulation
+    import taichi_dem.assembly as assembly
     from taichi_dem import backend
 
     def run(effects):
@@ -132,7 +132,7 @@ def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
 
     effects = td.Effects(tangential=True, rolling="sds", gravity=None)
     serial, a = run(effects)
-    monkeypatch.setattr(simulation, "serial_below", lambda: 0)
+    monkeypatch.setattr(assembly, "serial_below", lambda: 0)
     monkeypatch.setattr(backend, "WORKERS_FROM", 0)
     parallel, b = run(effects)
     assert not parallel._serial and parallel.pool.capacity > 2 and parallel.rebuilds > 2

@@ -4,12 +4,14 @@ The default drum of ``taichi_dem.scenes.drum`` (928 grains, 33 % fill, R 25 mm x
 end walls), settled once with the scene's recipe and cached (see ``cache_dir``), then turned at 30 rpm from that state with Table 1's
 coefficients and each effect set of the bed benchmark (the same rows, zeroed
 ones included with --zeroed), timed in turn in each round. Walls: the drum with its two flat end walls,
-and the same grains with the end walls replaced by a periodic axis. The
+the same grains with the end walls replaced by a periodic axis, and with --mesh the same grains
+in the scene's 64-flat closed mesh drum (``wall="mesh"``: what a mesh wall costs). The
 figure is the median over repeats of (grains x steps) / wall seconds,
 compilation excluded.
 
     taichi-dem bench drum
     taichi-dem bench drum --zeroed --repeats 7
+    taichi-dem bench drum --mesh --repeats 7     # + the mesh drum
 """
 import dataclasses
 import os
@@ -19,6 +21,7 @@ import numpy as np
 import taichi_dem as td
 from taichi_dem.scenes import drum as drum_scene
 
+from ..mesh_shapes import cylinder
 from . import cache_dir, dense_bed, positive_int
 
 
@@ -37,16 +40,21 @@ def settled_drum():
     return snap["position"], snap["radius"]
 
 
-def make_sim(position, radius, mat, effects, end_walls):
-    """The default drum turning at the scene's speed, with end walls or a periodic axis."""
+def make_sim(position, radius, mat, effects, walls):
+    """The default drum turning at the scene's speed: ``walls`` "end walls" (the analytic drum),
+    "periodic" (its shell, a periodic axis) or "mesh" (the scene's 64-flat closed mesh drum)."""
     a = drum_scene.DrumOptions()
     drum = td.Drum(center=(0.0, 0.0, 0.0), axis=drum_scene.AXIS, radius=a.drum_radius,
-                   length=a.length, angular_velocity=a.angular_velocity, end_walls=end_walls)
-    periodic = None if end_walls else {"y": (-a.length / 2, a.length / 2)}
+                   length=a.length, angular_velocity=a.angular_velocity, end_walls=walls == "end walls")
+    periodic = {"y": (-a.length / 2, a.length / 2)} if walls == "periodic" else None
     dt = td.timestep.dt_fraction(mat, a.dt_fraction, radius=float(radius.min()))
     effects = dataclasses.replace(effects, gravity=drum_scene.GRAVITY)
     sim = td.Simulation(mat, effects, dt=dt, periodic=periodic)
-    sim.add_wall(drum)
+    if walls == "mesh":
+        vertices, faces = cylinder(a.drum_radius, a.length, a.segments, axis=drum_scene.AXIS)
+        sim.add_wall(td.MeshWall(vertices, faces, axis=drum_scene.AXIS, angular_velocity=a.angular_velocity))
+    else:
+        sim.add_wall(drum)
     sim.add_particles(position, radius=radius)
     return sim
 
@@ -57,6 +65,7 @@ def add_arguments(p):
     p.add_argument("--zeroed", action="store_true",
                    help="also run the effects compiled in with zero coefficients")
     p.add_argument("--threads", type=positive_int, default=None, help="CPU threads (default: all)")
+    p.add_argument("--mesh", action="store_true", help="also the same grains in the 64-flat mesh drum")
 
 
 def run(args):
@@ -70,9 +79,11 @@ def run(args):
           f"speed / same-physics row |")
     print("|---|---|---|---|---|---|")
     n = len(radius)
-    for end_walls in (True, False):
-        walls = "shell + end walls" if end_walls else "shell, periodic axis"
-        sims = [make_sim(position, radius, material, fx, end_walls) for _, fx, material in runs]
+    labels = {"end walls": "shell + end walls", "periodic": "shell, periodic axis",
+              "mesh": "64-flat mesh drum (closed)"}
+    for kind in ("end walls", "periodic") + ("mesh",) * bool(getattr(args, "mesh", False)):
+        walls = labels[kind]
+        sims = [make_sim(position, radius, material, fx, kind) for _, fx, material in runs]
         names = [r[0] for r in runs]
         results = dense_bed.interleaved_rates(sims, args.steps, args.repeats)
         ratios = dense_bed.ratio_column(names, results, dense_bed.SAME_AS)

@@ -26,7 +26,7 @@ def _scenes(mat, n_bed):
     pos = dense_bed.settled_bed(n_bed, mat)
     yield f"bed {n_bed}", dense_bed.make_sim(pos, mat, dense_bed.EFFECT_SETS["full (+ rolling sds)"])
     p, r = drum_effects.settled_drum()
-    yield f"drum {len(p)}", drum_effects.make_sim(p, r, mat, td.Effects(), True)
+    yield f"drum {len(p)}", drum_effects.make_sim(p, r, mat, td.Effects(), "end walls")
 
 
 def _per_call_us(fn, calls, repeats):
