@@ -117,11 +117,12 @@ def particle_steps_per_second(sim, steps, repeats):
     return interleaved_rates([sim], steps, repeats)[0]
 
 
-def interleaved_rates(sims, steps, repeats):
+def interleaved_rates(sims, steps, repeats, warmup=20):
     """(median, rates) of particle-steps/s per simulation, timed in turn in each of ``repeats``
-    rounds, so that the machine's drift falls on all of them alike (compilation excluded)."""
+    rounds, so that the machine's drift falls on all of them alike (compilation excluded:
+    ``warmup`` steps first, long enough for lists that grow, and recompile, to reach their size)."""
     for sim in sims:
-        sim.step(20)                              # compile and warm up
+        sim.step(warmup)                          # compile and warm up
     rates = [[] for _ in sims]
     for _ in range(repeats):
         for sim, r in zip(sims, rates):

@@ -4,8 +4,9 @@ The default drum of ``taichi_dem.scenes.drum`` (928 grains, 33 % fill, R 25 mm x
 end walls), settled once with the scene's recipe and cached (see ``cache_dir``), then turned at 30 rpm from that state with Table 1's
 coefficients and each effect set of the bed benchmark (the same rows, zeroed
 ones included with --zeroed), timed in turn in each round. Walls: the drum with its two flat end walls,
-the same grains with the end walls replaced by a periodic axis, and with --mesh the same grains
-in the scene's 64-flat closed mesh drum (``wall="mesh"``: what a mesh wall costs). The
+the same grains with the end walls replaced by a periodic axis, and with --mesh the scene's
+64-flat closed mesh drum (``wall="mesh"``, settled in it and cached the same way; its lists
+are grown in a 2000-step warm-up first: what a mesh wall costs). The
 figure is the median over repeats of (grains x steps) / wall seconds,
 compilation excluded.
 
@@ -25,13 +26,14 @@ from ..mesh_shapes import cylinder
 from . import cache_dir, dense_bed, positive_int
 
 
-def settled_drum():
-    """Positions and radii of the default drum after the scene's settling (cached)."""
-    path = os.path.join(cache_dir(), "drum_default.npz")
+def settled_drum(wall: str = "analytic"):
+    """Positions and radii of the default drum after the scene's settling (cached), in the
+    analytic drum or (``wall="mesh"``) in the scene's 64-flat mesh drum."""
+    path = os.path.join(cache_dir(), "drum_default.npz" if wall == "analytic" else "drum_mesh64.npz")
     if os.path.exists(path):
         saved = np.load(path)
         return saved["position"], saved["radius"]
-    a = drum_scene.DrumOptions()
+    a = drum_scene.DrumOptions(wall=wall, out=os.path.join(cache_dir(), "drum_mesh"))
     sim, _, _, _ = drum_scene.build(a)
     sim.step(int(round(a.settle / sim.dt)))
     snap = sim.snapshot()
@@ -78,16 +80,18 @@ def run(args):
     print(f"| walls | effects | contacts/grain | pool MiB | particle-steps/s (median of {args.repeats}) | "
           f"speed / same-physics row |")
     print("|---|---|---|---|---|---|")
-    n = len(radius)
     labels = {"end walls": "shell + end walls", "periodic": "shell, periodic axis",
               "mesh": "64-flat mesh drum (closed)"}
     for kind in ("end walls", "periodic") + ("mesh",) * bool(getattr(args, "mesh", False)):
         walls = labels[kind]
-        sims = [make_sim(position, radius, material, fx, kind) for _, fx, material in runs]
+        grains = (position, radius) if kind != "mesh" else settled_drum("mesh")
+        sims = [make_sim(*grains, material, fx, kind) for _, fx, material in runs]
         names = [r[0] for r in runs]
-        results = dense_bed.interleaved_rates(sims, args.steps, args.repeats)
+        results = dense_bed.interleaved_rates(sims, args.steps, args.repeats,
+                                              warmup=2000 if kind == "mesh" else 20)
         ratios = dense_bed.ratio_column(names, results, dense_bed.SAME_AS)
         for name, sim, (rate, _), ratio in zip(names, sims, results, ratios):
+            n = sim.n_particles
             z = 2 * sim.touching_pairs() / n
             mib = sim.pool.bytes_per_grain() * n / 2**20
             print(f"| {walls} | {name} | {z:.2f} | {mib:.2f} | {rate:.3e} | {ratio} |", flush=True)
