@@ -110,14 +110,9 @@ def test_the_scene_recipes_state_the_same_defaults_as_the_command():
     assert recipe["options"] == collapse.CollapseOptions()
 
 
-def test_collapse_command_runs_the_scene_and_refuses_a_channel_too_narrow(tmp_path, capsys):
+def test_collapse_command_refuses_a_channel_too_narrow_and_a_run_shorter_than_the_gate(capsys):
+    """(The scene itself runs in tests/test_scenes.py; the command's path is the drum's.)"""
     code, _, err = exit_code(["collapse", "--depth", "0.004"], capsys)
     assert code == 2 and "argument --depth: must be >= 2.5 largest grain diameters" in err
     code, _, err = exit_code(["collapse", "--duration", "0.05"], capsys)      # the gate opens in 52 ms
     assert code == 2 and "argument --duration: must be longer than the gate takes to open" in err
-    cli.main(["collapse", "--aspect", "1", "--column-width", "0.008", "--depth", "0.006", "--settle", "0.1",
-              "--duration", "0.06", "--fps", "50", "--dt-fraction", "10", "--width", "160", "--height", "80",
-              "--no-movie", "--no-snapshots", "--quiet", "--out", str(tmp_path)])
-    out = capsys.readouterr().out
-    assert "45 grains" in out and "runout (L - L0) / L0 =" in out
-    assert len(os.listdir(tmp_path / "frames")) == 4

@@ -233,11 +233,11 @@ def test_column_collapse_spreads_along_the_channel_and_its_gate_stops_horizontal
     assert 0.6 < r["settled_aspect"] < 1.4                 # settled near the asked-for a = 1
 
 
-@pytest.mark.parametrize("frames", [1, 5])
-def test_the_collision_scene_writes_the_frames_asked_for_and_the_same_outcome(tmp_path, frames):
-    o = collision.CollisionOptions(frames=frames, out=str(tmp_path), renderer="software")
-    r = collision.run(o)
-    assert sorted(os.listdir(tmp_path / "frames")) == [f"frame_{k:05d}.png" for k in range(frames)]
-    plain = collision.run(dataclasses.replace(o, frames=0))
-    assert r["wall"].tangential_velocity == plain["wall"].tangential_velocity
-    assert r["wall"].spin == plain["wall"].spin
+def test_the_collision_scene_writes_the_frames_asked_for_and_the_same_outcome(tmp_path):
+    plain = collision.run(collision.CollisionOptions(frames=0))
+    for frames in (1, 5):
+        o = collision.CollisionOptions(frames=frames, out=str(tmp_path / str(frames)), renderer="software")
+        r = collision.run(o)
+        assert sorted(os.listdir(tmp_path / str(frames) / "frames")) == [f"frame_{k:05d}.png" for k in range(frames)]
+        assert r["wall"].tangential_velocity == plain["wall"].tangential_velocity
+        assert r["wall"].spin == plain["wall"].spin
