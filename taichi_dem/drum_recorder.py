@@ -20,7 +20,7 @@ import numpy as np
 from .analysis import flow
 from .analysis.flow import angle_of_repose, froude_number
 from .io.atomic import atomic_path, write_text
-from .recorder import Recorder
+from .recorder import Recorder, motion_numbers
 from .walls import Drum
 
 CSV_COLUMNS = ("frame", "time_s", "drum_turns", "angle_of_repose_deg", "surface_angle_deg",
@@ -55,18 +55,13 @@ class DrumRecorder(Recorder):
 
     def _row(self, snap) -> dict:
         omega = self.sim.drum_speed(self.drum_index)
-        m = self.sim.material.mass(snap["radius"])
-        inertia = self.sim.material.inertia(snap["radius"])
-        speed = np.linalg.norm(snap["velocity"], axis=1)
         return {
             "drum_turns": self.sim.drum_angle(self.drum_index) / (2 * np.pi),
             "angle_of_repose_deg": angle_of_repose(snap["position"], snap["radius"], self.drum, omega,
                                                    self.gravity),
             **self._frame_angles(snap, omega),
             "froude": froude_number(self.drum, omega, float(np.linalg.norm(self.gravity))),
-            "kinetic_energy_J": float(0.5 * np.sum(m * speed**2)
-                                      + 0.5 * np.sum(inertia * np.sum(snap["angular_velocity"] ** 2, axis=1))),
-            "mean_speed_m_s": float(speed.mean()),
+            **motion_numbers(self.sim, snap),        # flow.csv keeps kinetic energy and mean speed
         }
 
     def _snapshot_extras(self) -> dict:

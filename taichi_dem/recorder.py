@@ -30,6 +30,17 @@ from .walls import Drum
 BASE_COLUMNS = ("frame", "time_s", "kinetic_energy_J", "mean_speed_m_s", "max_speed_m_s", "touching_pairs")
 
 
+def motion_numbers(sim, snap) -> dict:
+    """Kinetic energy (translation and rotation) [J], mean and largest grain speed [m/s]."""
+    m = sim.material.mass(snap["radius"])
+    inertia = sim.material.inertia(snap["radius"])
+    speed = np.linalg.norm(snap["velocity"], axis=1)
+    return {"kinetic_energy_J": float(0.5 * np.sum(m * speed**2)
+                                      + 0.5 * np.sum(inertia * np.sum(snap["angular_velocity"] ** 2, axis=1))),
+            "mean_speed_m_s": float(speed.mean()) if len(speed) else 0.0,
+            "max_speed_m_s": float(speed.max()) if len(speed) else 0.0}
+
+
 class Recorder:
     """Writes what a scene shows and measures, one frame at a time.
 
@@ -102,14 +113,7 @@ class Recorder:
 
     def _row(self, snap) -> dict:
         """The frame's numbers after ``frame`` and ``time_s``."""
-        m = self.sim.material.mass(snap["radius"])
-        inertia = self.sim.material.inertia(snap["radius"])
-        speed = np.linalg.norm(snap["velocity"], axis=1)
-        row = {"kinetic_energy_J": float(0.5 * np.sum(m * speed**2)
-                                         + 0.5 * np.sum(inertia * np.sum(snap["angular_velocity"] ** 2, axis=1))),
-               "mean_speed_m_s": float(speed.mean()) if len(speed) else 0.0,
-               "max_speed_m_s": float(speed.max()) if len(speed) else 0.0,
-               "touching_pairs": self.sim.touching_pairs()}
+        row = {**motion_numbers(self.sim, snap), "touching_pairs": self.sim.touching_pairs()}
         row.update({column: float(f(snap, self.sim)) for column, f in self.measures.items()})
         return row
 
