@@ -38,12 +38,10 @@ def state_dict(sim) -> dict:
     }
     arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in ParticleState.FIELDS}
     arrays["state_ids"] = sim._ids
-    pool = sim.pool
-    arrays["pool_count"] = pool.count.to_numpy()
-    arrays["pool_partner"] = pool.partner.to_numpy()
+    count, partner, history = sim.contacts.lists()
+    arrays["pool_count"], arrays["pool_partner"] = count, partner
+    arrays |= {f"pool_{name}": values for name, values in history.items()}
     for name in ContactPool.HISTORIES:
-        if getattr(pool, name) is not None:
-            arrays[f"pool_{name}"] = getattr(pool, name).to_numpy()
         if getattr(sim._wall_set, name) is not None:
             arrays[f"wall_{name}"] = getattr(sim._wall_set, name).to_numpy()
     for w, (count, feature, history) in enumerate(sim.contacts.mesh_list_arrays()):

@@ -48,7 +48,8 @@ class Simulation:
             hold pairs within ``R_i + R_j + skin`` and are rebuilt when a grain
             has moved ``skin / 2``. ``0`` rebuilds every step.
         contacts_per_grain: initial capacity of each grain's half list of
-            partners (j > i; it grows on demand).
+            partners (j > i), and of the pool: that many pairs per grain on
+            average (both grow on demand).
         origin: point [m] the fields store positions relative to (default: the
             centroid of the grains at the first step). Snapshots and walls use
             world coordinates; the offset keeps f32 precise far from (0, 0, 0).

@@ -183,7 +183,7 @@ def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template(),
         if lst.max_needed[None] > lst.capacity:
             fits = 0
     if grid.go[None] == 1:
-        if grid.max_needed[None] <= pool.capacity and fits == 1:
+        if grid.max_needed[None] <= pool.capacity and pool.used[None] <= pool.slots and fits == 1:
             sim._rebuild_flag[None] = 0
             sim._device_rebuilds[None] += 1
         else:

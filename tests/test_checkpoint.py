@@ -64,7 +64,7 @@ def pair_histories(sim):
     """{(i, j): (xi_t, theta_r, ...)} of every listed pair of grains whose history is not zero."""
     pool = sim.pool
     count, partner = pool.count.to_numpy(), pool.partner.to_numpy()
-    fields = [getattr(pool, name).to_numpy() for name in HISTORIES if getattr(pool, name, None) is not None]
+    fields = [pool.dense(name) for name in HISTORIES if getattr(pool, name, None) is not None]
     out = {}
     for i in range(len(count)):
         for k in range(count[i]):

@@ -96,16 +96,16 @@ def test_incoming_lists_are_the_inverse_of_the_partner_lists():
     pair's load on its partner (tests/test_gpu_path.py: grains blew apart); this names it."""
     sim = dense_cluster_run(steps=200)
     assert sim.rebuilds > 1
-    pool, n, cap = sim.pool, sim.n_particles, sim.pool.capacity
+    pool, n = sim.pool, sim.n_particles
     count, partner = pool.count.to_numpy(), pool.partner.to_numpy()
-    in_count, incoming = pool.in_count.to_numpy(), pool.incoming.to_numpy()
+    in_count, incoming, start = pool.in_count.to_numpy(), pool.incoming.to_numpy(), pool.start.to_numpy()
     snap = sim.snapshot()
     naming = [[] for _ in range(n)]
     for i in range(n):
         row = partner[i, :count[i]]
         assert np.all(row > i) and np.all(np.diff(row) > 0), (i, row)
         for k, j in enumerate(row):
-            naming[j].append(i * cap + k)
+            naming[j].append(start[i] + k)
     assert np.bincount(count, minlength=4)[3] > 10          # many grains with three partners
     for j in range(n):
         assert incoming[j, :in_count[j]].tolist() == naming[j], (j, incoming[j, :in_count[j]], naming[j])

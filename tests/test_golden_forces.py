@@ -308,15 +308,15 @@ def write_histories(sim, names, pair_hist, wall_hist):
     count, partner = pool.count.to_numpy(), pool.partner.to_numpy()
     fields = _history_fields(pool, names)
     assert set(fields) == set(names), f"the pool holds {sorted(fields)}, the case needs {sorted(names)}"
-    for name, field in fields.items():
-        values = field.to_numpy()
+    for name in fields:
+        values = pool.dense(name)
         values[...] = 0
         for i in range(sim.n_particles):
             for k in range(count[i]):
                 h = pair_hist.get((i, int(partner[i, k])))
                 if h is not None:
                     values[i, k] = h[name]
-        field.from_numpy(values)
+        pool.set_dense(name, values)
     wall_fields = _history_fields(sim._wall_set, names)
     assert set(wall_fields) == set(names)
     for name, field in wall_fields.items():
@@ -331,7 +331,7 @@ def read_histories(sim, names):
     """{(i, j): {name: value}} of every listed pair and {(i, s): {...}} of every grain and wall."""
     pool = sim.pool
     count, partner = pool.count.to_numpy(), pool.partner.to_numpy()
-    fields = {name: f.to_numpy() for name, f in _history_fields(pool, names).items()}
+    fields = {name: pool.dense(name) for name in _history_fields(pool, names)}
     pairs = {}
     for i in range(sim.n_particles):
         for k in range(count[i]):

@@ -28,7 +28,7 @@ def test_rolling_history_stays_in_the_tangent_plane_of_a_turning_pair():
     p = sim.snapshot()["position"]
     n = (p[0] - p[1]) / np.linalg.norm(p[0] - p[1])    # the normal the next step's loads use
     sim.step(1)
-    theta = sim.pool.theta_r.to_numpy()[0, 0]
+    theta = sim.pool.dense("theta_r")[0, 0]
     phi = math.atan2(n[1], n[0])
     assert math.sin(phi) > 0.2 and np.linalg.norm(p[0] - p[1]) < 2 * r
     assert abs(theta @ n) < 1e-12 * np.linalg.norm(theta)

@@ -11,7 +11,8 @@ scanned, so hash collisions never duplicate a pair.
 One rebuild is one kernel launch: save the old lists, count grains per
 bucket, prefix-sum the counts (per block in parallel, then the block sums),
 scatter grain indices, build each grain's sorted half list (partners
-``j > i``) carrying the history over, then the sorted incoming lists. The lists are rebuilt when any grain has moved more than
+``j > i``), give the pairs their slots (a prefix sum of the counts) carrying
+the history over, then the sorted incoming lists. The lists are rebuilt when any grain has moved more than
 ``skin / 2`` since the last build.
 """
 
@@ -20,8 +21,7 @@ import math
 import taichi as ti
 
 from ..fields import FieldGroup
-
-SCAN_BLOCK = 1024  # buckets per block of the two-level prefix sum
+from .scan import SCAN_BLOCK, exclusive_scan
 
 
 @ti.func
@@ -71,6 +71,7 @@ class HashGrid:
         self.bucket_start = g.scalar(ti.i32, (self.n_buckets,))
         self.cursor = g.scalar(ti.i32, (self.n_buckets,))
         self.block_sum = g.scalar(ti.i32, (self.n_blocks,))
+        self.filled = g.scalar(ti.i32)                      # grains in the buckets (the scan's total)
         self.sorted = g.scalar(ti.i32, (n,))                # grain indices grouped by bucket
         self.max_needed = g.scalar(ti.i32)                  # most candidates any grain had
         self.go = g.scalar(ti.i32)                          # 1: this launch rebuilds (see build_lists)
@@ -143,28 +144,9 @@ class HashGrid:
             b = self.hash(c)
             self.bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
-        # 3. exclusive prefix sum of the counts: within blocks, then over block sums
-        ti.loop_config(serialize=ti.static(self.serial))
-        for blk in range(self.n_blocks):
-            if self.go[None] == 0:
-                continue
-            s = 0
-            for t in range(SCAN_BLOCK):
-                b = blk * SCAN_BLOCK + t
-                self.bucket_start[b] = s
-                s += self.bucket_count[b]
-            self.block_sum[blk] = s
-        ti.loop_config(serialize=ti.static(self.serial))
-        for _ in range(self.go[None]):
-            s = 0
-            for blk in range(self.n_blocks):
-                total = self.block_sum[blk]
-                self.block_sum[blk] = s
-                s += total
-        ti.loop_config(serialize=ti.static(self.serial))
-        for b in range(self.n_buckets):
-            if self.go[None] == 1:
-                self.bucket_start[b] += self.block_sum[b // SCAN_BLOCK]
+        # 3. bucket starts: the exclusive prefix sum of the counts
+        exclusive_scan(self.bucket_count, self.bucket_start, self.block_sum, self.filled, self.n_buckets,
+                       self.go, ti.static(self.serial))
         # 4. scatter grain indices into their buckets
         ti.loop_config(serialize=ti.static(self.serial))
         for i in range(self.n):
@@ -199,8 +181,13 @@ class HashGrid:
             kept = ti.min(found, pool.capacity)
             pool.count[i] = kept
             pool.sort_row(pool.partner, i, kept)
-            pool.carry_history(i, old)
-        # 6. incoming lists: the slots naming each grain as partner, sorted. One iteration per
+        # 6. each grain's slots, then its pairs' history carried over into them
+        pool.assign_slots(self.go, ti.static(self.serial))
+        ti.loop_config(serialize=ti.static(self.serial))
+        for i in range(self.n):
+            if self.go[None] == 1:
+                pool.carry_history(i, old)
+        # 7. incoming lists: the slots naming each grain as partner, sorted. One iteration per
         #    slot (i, k), not a loop over k inside grain i's iteration: Mesa's lavapipe
         #    (22.3) cuts a loop nested in a parallel loop short (after 2-3 iterations) when
         #    its body holds an integer atomic, which dropped every third partner's pair from
@@ -212,7 +199,7 @@ class HashGrid:
                 j = pool.partner[i, k]
                 s = ti.atomic_add(pool.in_count[j], 1)
                 if s < pool.capacity:
-                    pool.incoming[j, s] = i * pool.capacity + k
+                    pool.incoming[j, s] = pool.start[i] + k
         ti.loop_config(serialize=ti.static(self.serial))
         for j in range(self.n):
             if self.go[None] == 0:

@@ -55,8 +55,8 @@ class NeighbourList:
         """Rebuild the partner lists, growing the pool until every grain's list fits."""
         source = self.pool          # holds the previous lists and their history
         needed = self.grid.build(self.state, source, source, save_old)
-        while needed > self.pool.capacity:
-            bigger = self.pool.grown(needed, self.effects)
+        while not self.pool.fits(needed):
+            bigger = self.pool.grown(needed, int(self.pool.used[None]), self.effects)
             needed = self.grid.build(self.state, bigger, source, False)
             if self.pool is not source:
                 self.pool.destroy()
@@ -100,17 +100,21 @@ class NeighbourList:
         if mesh_lists:
             self.mesh_lists = MeshLists(items)
         pool = self.pool
-        k = partner.shape[1]
-        if k > pool.capacity:
-            bigger = ContactPool(self.state.n, k, self.state.real, self.effects)
+        k, total = partner.shape[1], int(np.sum(count))
+        if k > pool.capacity or total > pool.slots:
+            bigger = ContactPool(self.state.n, max(k, pool.capacity), self.state.real, self.effects,
+                                 max(total, pool.slots))
             pool.destroy()
             self.pool = pool = bigger
-        _put_old(pool, count, partner, history, "old_partner")
+        pool.put_old(count, partner, history)
         self.rebuild(save_old=False)
 
     def lists(self) -> tuple:
-        """``(count, partner, history)`` of the pool, as numpy arrays."""
-        return _read(self.pool, "partner")
+        """``(count, partner, history)`` of the pool, as dense numpy arrays ((N,), (N, K),
+        name -> (N, K, ...))."""
+        pool = self.pool
+        history = {h: pool.dense(h) for h in ContactPool.HISTORIES if getattr(pool, h) is not None}
+        return pool.count.to_numpy(), pool.partner.to_numpy(), history
 
     def mesh_list_arrays(self) -> list:
         """Per mesh wall, ``(count, feature, history)`` of its contact list, as numpy arrays."""
@@ -132,7 +136,7 @@ def _read(holder, name: str) -> tuple:
 
 
 def _put_old(holder, count, slots, history, name: str):
-    """Saved lists into the "previous build" buffers of a pool or mesh list (padded to its
+    """Saved lists into the "previous build" buffers of a mesh list (padded to its
     capacity), for the next rebuild to carry their history."""
     if not holder.has_history:
         return

@@ -1,12 +1,14 @@
 """The contact pool: candidate pairs, each stored once, with its history and loads.
 
-Half lists: slot ``(i, k)`` for ``k < count[i]`` holds a partner ``j > i``
-within the Verlet reach ``R_i + R_j + skin`` at the last rebuild, sorted by
-``j``. Only such pairs occupy slots, so memory grows with the number of
-contacts (N x capacity), not N^2. Each grain also has an *incoming* list:
-``incoming[j, s]`` is the flat slot ``i * capacity + k`` of every pair whose
-partner is ``j``, sorted, so that loads are gathered per grain without float
-atomics and in a fixed order (runs are reproducible with any thread count).
+Half lists: row ``partner[i, :count[i]]`` holds the partners ``j > i`` within
+the Verlet reach ``R_i + R_j + skin`` at the last rebuild, sorted by ``j``.
+Each listed pair owns one *slot* of the flat per-pair arrays: pair ``(i, k)``
+is slot ``start[i] + k``, where ``start`` is the prefix sum of the counts, so a
+grain's pairs sit side by side and the arrays hold as many slots as there are
+pairs (plus headroom), not N times the longest list. Each grain also has an
+*incoming* list: ``incoming[j, s]`` is the slot of every pair whose partner is
+``j``, ascending, so that loads are gathered per grain without float atomics
+and in a fixed order (runs are reproducible with any thread count).
 
 Per slot and step: ``touching`` (1 while the grains overlap), the pair's force
 on i ``pair_force`` [N] (on j: its negative) and its torque on the partner j
@@ -16,59 +18,73 @@ torque on i. Only these six numbers per pair travel from the pair loop to the
 gather.
 
 History: ``xi_t`` [m] (tangential on), ``theta_r`` [rad] (rolling "sds") and
-``theta_tw`` [rad] (twisting "sds"), kept while the grains touch, zeroed when they part, dropped when the pair
-leaves the lists. The ``old_*`` fields keep the previous build's lists, so a
-rebuild carries each surviving pair's history into its new slot.
+``theta_tw`` [rad] (twisting "sds"), kept while the grains touch, zeroed when
+they part, dropped when the pair leaves the lists. The ``old_*`` fields keep the
+previous build's lists, so a rebuild carries each surviving pair's history into
+its new slot.
 
-Capacity: when a grain has more candidates (or incoming pairs) than
-``capacity``, the rebuild reports it, and the simulation allocates a larger
-pool (``grown``), carries the old lists over and rebuilds; nothing is dropped
-silently. Start larger with ``Simulation(..., contacts_per_grain=K)``.
+Capacity: ``capacity`` is the longest half or incoming list a grain may have,
+``slots`` the pairs the pool holds in all. When a rebuild needs more of either,
+it reports it, and the simulation allocates a larger pool (``grown``), carries
+the old lists over and rebuilds; nothing is dropped silently. Start larger with
+``Simulation(..., contacts_per_grain=K)`` (K per grain, and K N slots).
+
+On the host the lists read as dense ``(N, capacity)`` arrays (:meth:`dense`),
+the form checkpoints store.
 """
 import math
 
+import numpy as np
 import taichi as ti
 
 from ..fields import FieldGroup
 from ..laws import registry
+from .scan import exclusive_scan, n_blocks
 
 
 @ti.data_oriented
 class ContactPool:
-    """Half lists of fixed ``capacity`` per grain, with history and load fields."""
+    """Half lists of at most ``capacity`` partners per grain, ``slots`` pairs in all."""
 
     # per-slot history fields (None when off), as the laws declare them: xi_t, theta_r, theta_tw
     HISTORIES = tuple(h.name for h in registry.histories())
 
-    def __init__(self, n: int, capacity: int, real, effects):
+    def __init__(self, n: int, capacity: int, real, effects, slots: int | None = None):
         self.n = n
         self.capacity = capacity
+        self.slots = max(1, capacity * n if slots is None else slots)
         self.real = real
         self.tangential = effects.tangential
         self.rolling_history = effects.rolling_history
         self.twisting_history = effects.twisting_history
         self.rolling_torque = effects.rolling is not None or self.twisting_history
         self.has_history = self.tangential or self.rolling_history or self.twisting_history
+        self.has_torque = self.tangential or self.rolling_torque
         self._group = FieldGroup()
         g = self._group
-        shape = (n, capacity)
+        rows, flat = (n, capacity), (self.slots,)
+        # per grain: its lists
         self.count = g.scalar(ti.i32, (n,))        # pairs (i, j > i) of grain i
+        self.start = g.scalar(ti.i32, (n,))        # slot of grain i's first pair
         self.in_count = g.scalar(ti.i32, (n,))     # pairs (i < j, j) of grain j
-        self.incoming = g.scalar(ti.i32, shape)    # flat slot i * capacity + k, ascending
-        self.partner = g.scalar(ti.i32, shape)              # partner index j, ascending
-        self.touching = g.scalar(ti.i32, shape)             # 1 while the pair overlaps
-        self.pair_force = g.vector(real, shape)             # force on i [N]
-        self.has_torque = self.tangential or self.rolling_torque
-        self.partner_torque = g.vector(real, shape) if self.has_torque else None  # torque on j [N m]
-        self.xi_t = g.vector(real, shape) if self.tangential else None            # [m]
-        self.theta_r = g.vector(real, shape) if self.rolling_history else None    # [rad]
-        self.theta_tw = g.scalar(real, shape) if self.twisting_history else None  # [rad]
+        self.partner = g.scalar(ti.i32, rows)      # partner index j, ascending
+        self.incoming = g.scalar(ti.i32, rows)     # slots of the pairs naming j, ascending
+        self.used = g.scalar(ti.i32)               # slots the lists of the last build need
+        self.block_sum = g.scalar(ti.i32, (n_blocks(n),))
+        # per slot: the pair's flag, loads and history
+        self.touching = g.scalar(ti.i32, flat)                                   # 1 while the pair overlaps
+        self.pair_force = g.vector(real, flat)                                   # force on i [N]
+        self.partner_torque = g.vector(real, flat) if self.has_torque else None  # torque on j [N m]
+        self.xi_t = g.vector(real, flat) if self.tangential else None            # [m]
+        self.theta_r = g.vector(real, flat) if self.rolling_history else None    # [rad]
+        self.theta_tw = g.scalar(real, flat) if self.twisting_history else None  # [rad]
         if self.has_history:
             self.old_count = g.scalar(ti.i32, (n,))
-            self.old_partner = g.scalar(ti.i32, shape)
-            self.old_xi_t = g.vector(real, shape) if self.tangential else None
-            self.old_theta_r = g.vector(real, shape) if self.rolling_history else None
-            self.old_theta_tw = g.scalar(real, shape) if self.twisting_history else None
+            self.old_start = g.scalar(ti.i32, (n,))
+            self.old_partner = g.scalar(ti.i32, rows)
+            self.old_xi_t = g.vector(real, flat) if self.tangential else None
+            self.old_theta_r = g.vector(real, flat) if self.rolling_history else None
+            self.old_theta_tw = g.scalar(real, flat) if self.twisting_history else None
         g.finalize()
 
     def bytes_per_grain(self) -> int:
@@ -77,31 +93,96 @@ class ContactPool:
         vectors = 1 + int(self.has_torque)                                      # loads
         vectors += 2 * (int(self.tangential) + int(self.rolling_history))       # history, both buffers
         scalars = 2 * int(self.twisting_history)
-        ints = 3 + int(self.has_history)                                        # partner, incoming, touching, old
-        return 12 + self.capacity * (4 * ints + width * (3 * vectors + scalars))
+        per_slot = 4 + width * (3 * vectors + scalars)                          # touching + reals
+        rows = 2 + int(self.has_history)                                        # partner, incoming, old
+        per_grain = 4 * (3 + 2 * int(self.has_history)) + 4 * rows * self.capacity
+        return round(per_grain + per_slot * self.slots / self.n)
 
-    def grown(self, needed: int, effects):
-        """A new, larger pool for ``needed`` pairs per grain (x1.25 headroom, multiple of 4)."""
-        capacity = max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
-        return ContactPool(self.n, capacity, self.real, effects)
+    def grown(self, needed: int, needed_slots: int, effects):
+        """A pool for lists of ``needed`` pairs per grain and ``needed_slots`` in all (each grown
+        with x1.25 headroom where it falls short)."""
+        capacity = self.capacity
+        if needed > capacity:
+            capacity = max(capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
+        slots = self.slots
+        if needed_slots > slots:
+            slots = max(slots + self.n, int(math.ceil(needed_slots * 1.25)))
+        return ContactPool(self.n, capacity, self.real, effects, slots)
+
+    def fits(self, needed: int) -> bool:
+        """Whether the last build's lists (``needed`` pairs for the longest) fit this pool."""
+        return needed <= self.capacity and int(self.used[None]) <= self.slots
 
     def destroy(self):
         self._group.destroy()
+
+    # --- host views: dense (N, capacity) arrays -------------------------------------------
+
+    def _dense_index(self, count, start):
+        k = np.arange(self.capacity)
+        listed = k[None, :] < count[:, None]
+        return listed, np.where(listed, start[:, None] + k[None, :], 0)
+
+    def dense(self, name: str) -> np.ndarray:
+        """Slot field ``name`` (``touching``, ``xi_t``, ...) as an ``(N, capacity, ...)`` array,
+        zero past each grain's count."""
+        listed, index = self._dense_index(self.count.to_numpy(), self.start.to_numpy())
+        values = getattr(self, name).to_numpy()[index]
+        values[~listed] = 0
+        return values
+
+    def set_dense(self, name: str, values: np.ndarray):
+        """Write slot field ``name`` from an ``(N, capacity, ...)`` array (the current lists)."""
+        listed, index = self._dense_index(self.count.to_numpy(), self.start.to_numpy())
+        field = getattr(self, name)
+        flat = field.to_numpy()
+        flat[index[listed]] = np.asarray(values)[listed]
+        field.from_numpy(flat)
+
+    def put_old(self, count: np.ndarray, partner: np.ndarray, history: dict):
+        """Dense saved lists (``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...))
+        into the "previous build" buffers, for the next rebuild to carry their history."""
+        if not self.has_history:
+            return
+        k = partner.shape[1]
+        count = np.asarray(count, dtype=np.int32)
+        start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int32)
+        listed = np.arange(k)[None, :] < count[:, None]
+        index = (start[:, None] + np.arange(k)[None, :])[listed]
+        rows = np.zeros((self.n, self.capacity), dtype=np.int32)
+        rows[:, :k] = partner
+        self.old_count.from_numpy(count)
+        self.old_start.from_numpy(start)
+        self.old_partner.from_numpy(rows)
+        for h, values in history.items():
+            field = getattr(self, f"old_{h}")
+            flat = np.zeros(field.shape + ((3,) if values.ndim == 3 else ()), dtype=values.dtype)
+            flat[index] = values[listed]
+            field.from_numpy(flat)
+
+    # --- device ----------------------------------------------------------------------------
 
     @ti.func
     def save_lists(self, i):
         """Copy grain i's list and history into the ``old_*`` buffers."""
         if ti.static(self.has_history):
             c = self.count[i]
+            base = self.start[i]
             self.old_count[i] = c
+            self.old_start[i] = base
             for k in range(c):
                 self.old_partner[i, k] = self.partner[i, k]
                 if ti.static(self.tangential):
-                    self.old_xi_t[i, k] = self.xi_t[i, k]
+                    self.old_xi_t[base + k] = self.xi_t[base + k]
                 if ti.static(self.rolling_history):
-                    self.old_theta_r[i, k] = self.theta_r[i, k]
+                    self.old_theta_r[base + k] = self.theta_r[base + k]
                 if ti.static(self.twisting_history):
-                    self.old_theta_tw[i, k] = self.theta_tw[i, k]
+                    self.old_theta_tw[base + k] = self.theta_tw[base + k]
+
+    @ti.func
+    def assign_slots(self, go: ti.template(), serial: ti.template()):
+        """``start`` from the counts, and ``used``: the slots the lists need."""
+        exclusive_scan(self.count, self.start, self.block_sum, self.used, self.n, go, serial)
 
     @ti.func
     def sort_row(self, table: ti.template(), i, n_slots):
@@ -120,29 +201,39 @@ class ContactPool:
 
         Both lists are sorted by partner, so this is a merge. New pairs start at
         zero; carried pairs are flagged touching, so that the next step drops
-        their history if they no longer overlap.
+        their history if they no longer overlap. A grain whose slots lie past
+        ``slots`` (the pool is about to grow) is skipped.
         """
-        if ti.static(self.has_history):
+        base = self.start[i]
+        if base + self.count[i] <= self.slots:
             p = 0
-            old_n = old.old_count[i]
+            old_n = 0
+            old_base = 0
+            if ti.static(self.has_history):
+                old_n = old.old_count[i]
+                old_base = old.old_start[i]
             for k in range(self.count[i]):
-                j = self.partner[i, k]
-                while p < old_n and old.old_partner[i, p] < j:
-                    p += 1
-                found = p < old_n and old.old_partner[i, p] == j
-                self.touching[i, k] = 1 if found else 0
+                found = 0
+                if ti.static(self.has_history):
+                    j = self.partner[i, k]
+                    while p < old_n and old.old_partner[i, p] < j:
+                        p += 1
+                    if p < old_n and old.old_partner[i, p] == j:
+                        found = 1
+                s = base + k
+                self.touching[s] = found
                 if ti.static(self.tangential):
                     xi = ti.Vector.zero(self.real, 3)
                     if found:
-                        xi = old.old_xi_t[i, p]
-                    self.xi_t[i, k] = xi
+                        xi = old.old_xi_t[old_base + p]
+                    self.xi_t[s] = xi
                 if ti.static(self.rolling_history):
                     th = ti.Vector.zero(self.real, 3)
                     if found:
-                        th = old.old_theta_r[i, p]
-                    self.theta_r[i, k] = th
+                        th = old.old_theta_r[old_base + p]
+                    self.theta_r[s] = th
                 if ti.static(self.twisting_history):
                     tw = ti.cast(0, self.real)
                     if found:
-                        tw = old.old_theta_tw[i, p]
-                    self.theta_tw[i, k] = tw
+                        tw = old.old_theta_tw[old_base + p]
+                    self.theta_tw[s] = tw

@@ -50,24 +50,24 @@ def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, th
 
 
 @ti.func
-def history_value(field: ti.template(), on: ti.template(), i, k, zero):
-    """``field[i, k]``, or ``zero`` where the effect (and so the field) is off."""
+def history_value(field: ti.template(), on: ti.template(), index, zero):
+    """``field[index]``, or ``zero`` where the effect (and so the field) is off."""
     value = zero
     if ti.static(on):
-        value = field[i, k]
+        value = field[index]
     return value
 
 
 @ti.func
-def store_history(field: ti.template(), on: ti.template(), i, k, value):
+def store_history(field: ti.template(), on: ti.template(), index, value):
     if ti.static(on):
-        field[i, k] = value
+        field[index] = value
 
 
 @ti.func
-def store_histories(holder: ti.template(), fx: ti.template(), i, k, xi_t, theta_r, theta_tw):
-    """Write a contact's histories into slot ``(i, k)`` of ``holder`` (the contact pool, or the
-    wall set's per-surface histories), each only where its effect is on."""
-    store_history(holder.xi_t, fx.tangential, i, k, xi_t)
-    store_history(holder.theta_r, fx.rolling_history, i, k, theta_r)
-    store_history(holder.theta_tw, fx.twisting_history, i, k, theta_tw)
+def store_histories(holder: ti.template(), fx: ti.template(), index, xi_t, theta_r, theta_tw):
+    """Write a contact's histories at ``index`` of ``holder`` (a slot of the contact pool, or
+    ``(grain, surface)`` of the wall set's histories), each only where its effect is on."""
+    store_history(holder.xi_t, fx.tangential, index, xi_t)
+    store_history(holder.theta_r, fx.rolling_history, index, theta_r)
+    store_history(holder.theta_tw, fx.twisting_history, index, theta_tw)

@@ -1,7 +1,7 @@
 """Grain-pair loads, per grain, each pair evaluated once.
 
 * ``own_pair_loads(i)``: evaluate grain i's pairs (i, j > i) once each, store
-  each pair's loads in its slot, and return their sum on i;
+  each pair's loads in its slot (``start[i] + k``), and return their sum on i;
 * ``incoming_loads(j)``: the loads on grain j of the pairs (i < j, j), read
   back from their slots with the opposite sign (Newton's third law exactly).
 """
@@ -22,8 +22,10 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
     radius_i = state.radius[i]
     force = zero
     torque = zero
+    base = pool.start[i]
     for k in range(pool.count[i]):
         j = pool.partner[i, k]
+        s = base + k
         d = periodic.min_image(r_i - state.position[j])
         radius_j = state.radius[j]
         reach = radius_i + radius_j
@@ -38,20 +40,20 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
             f, lever, roll, xi, th, tw = contact_response(
                 reach - dist, n, v_i - state.velocity[j], radius_i * w_i.cross(n),
                 radius_j * w_j.cross(n), w_i - w_j, radius_i * radius_j / reach,
-                history_value(pool.xi_t, fx.tangential, i, k, zero),
-                history_value(pool.theta_r, fx.rolling_history, i, k, zero),
-                history_value(pool.theta_tw, fx.twisting_history, i, k, none), c, fx)
-            store_histories(pool, fx, i, k, xi, th, tw)
-            pool.touching[i, k] = 1
-            pool.pair_force[i, k] = f
+                history_value(pool.xi_t, fx.tangential, s, zero),
+                history_value(pool.theta_r, fx.rolling_history, s, zero),
+                history_value(pool.theta_tw, fx.twisting_history, s, none), c, fx)
+            store_histories(pool, fx, s, xi, th, tw)
+            pool.touching[s] = 1
+            pool.pair_force[s] = f
             if ti.static(pool.has_torque):
-                pool.partner_torque[i, k] = radius_j * lever - roll
+                pool.partner_torque[s] = radius_j * lever - roll
             force += f
             torque += radius_i * lever + roll
-        elif pool.touching[i, k]:
+        elif pool.touching[s]:
             # the grains have parted: the contact has ended, drop its history
-            pool.touching[i, k] = 0
-            store_histories(pool, fx, i, k, zero, zero, none)
+            pool.touching[s] = 0
+            store_histories(pool, fx, s, zero, zero, none)
     return force, torque
 
 
@@ -63,10 +65,8 @@ def incoming_loads(j, state: ti.template(), pool: ti.template()):
     torque = zero
     for s in range(pool.in_count[j]):
         slot = pool.incoming[j, s]
-        i = slot // pool.capacity
-        k = slot - i * pool.capacity
-        if pool.touching[i, k]:
-            force -= pool.pair_force[i, k]
+        if pool.touching[slot]:
+            force -= pool.pair_force[slot]
             if ti.static(pool.has_torque):
-                torque += pool.partner_torque[i, k]
+                torque += pool.partner_torque[slot]
     return force, torque

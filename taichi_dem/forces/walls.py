@@ -17,17 +17,18 @@ def wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), wa
     if delta > 0:
         w_i = state.angular_velocity[i]
         radius_i = state.radius[i]
+        at = ti.Vector([i, slot])
         f, lever, roll, xi, th, tw = contact_response(
             delta, n, state.velocity[i] - v_wall, radius_i * w_i.cross(n), zero,
             w_i - omega_wall, radius_i,
-            history_value(walls.xi_t, fx.tangential, i, slot, zero),
-            history_value(walls.theta_r, fx.rolling_history, i, slot, zero),
-            history_value(walls.theta_tw, fx.twisting_history, i, slot, none), c, fx)
-        store_histories(walls, fx, i, slot, xi, th, tw)
+            history_value(walls.xi_t, fx.tangential, at, zero),
+            history_value(walls.theta_r, fx.rolling_history, at, zero),
+            history_value(walls.theta_tw, fx.twisting_history, at, none), c, fx)
+        store_histories(walls, fx, at, xi, th, tw)
         force = f
         torque = radius_i * lever + roll
     else:
-        store_histories(walls, fx, i, slot, zero, zero, none)
+        store_histories(walls, fx, ti.Vector([i, slot]), zero, zero, none)
     return force, torque
 
 

@@ -1,0 +1,40 @@
+"""Exclusive prefix sums on the device, in two levels: within blocks in parallel, then over
+the block sums (the counting sort of the grid and the slot offsets of the contact pool)."""
+import taichi as ti
+
+SCAN_BLOCK = 1024  # entries per block
+
+
+def n_blocks(n: int) -> int:
+    """Blocks of :data:`SCAN_BLOCK` that cover ``n`` entries."""
+    return max(1, -(-n // SCAN_BLOCK))
+
+
+@ti.func
+def exclusive_scan(counts: ti.template(), starts: ti.template(), block_sum: ti.template(),
+                   total: ti.template(), n: ti.template(), go: ti.template(), serial: ti.template()):
+    """``starts[i] = counts[0] + ... + counts[i - 1]`` for ``i < n`` and ``total[None]`` the
+    sum of all; each loop a no-op unless ``go[None]`` is 1. ``block_sum`` holds
+    :func:`n_blocks` ``(n)`` entries."""
+    ti.loop_config(serialize=serial)
+    for blk in range(block_sum.shape[0]):
+        if go[None] == 1:
+            s = 0
+            for t in range(SCAN_BLOCK):
+                i = blk * SCAN_BLOCK + t
+                if i < n:
+                    starts[i] = s
+                    s += counts[i]
+            block_sum[blk] = s
+    ti.loop_config(serialize=serial)
+    for _ in range(go[None]):
+        s = 0
+        for blk in range(block_sum.shape[0]):
+            part = block_sum[blk]
+            block_sum[blk] = s
+            s += part
+        total[None] = s
+    ti.loop_config(serialize=serial)
+    for i in range(n):
+        if go[None] == 1:
+            starts[i] += block_sum[i // SCAN_BLOCK]
