@@ -95,3 +95,36 @@ def test_one_grain_follows_the_same_path_in_the_lammps_drum_deck(tmp_path):
     # 2.9 mm off, turning the other way 5.9 mm, no Velocities section 1.6 mm, a wall
     # rolling spring 1000 x too soft 0.5 mm)
     assert np.abs(ours[:, 3:] - lmp[:, 3:]).max() < 1e-4
+
+
+PROFILE_RUN = """
+import argparse, numpy as np
+import taichi_dem as td
+from taichi_dem.bench import dense_bed, profile
+
+def small_bed(mat, n):
+    side = dense_bed.bed_box(n, mat.radius)
+    m = int(side // (2.1 * mat.radius))
+    idx = np.stack(np.meshgrid(np.arange(m), np.arange(m), np.arange(n // m**2 + 1), indexing="ij"), -1)
+    pos = (idx.reshape(-1, 3)[:n] + 0.5) * 2.1 * mat.radius
+    yield f"bed {n}", dense_bed.make_sim(pos, mat, td.Effects())
+
+profile._scenes = small_bed
+profile.run(argparse.Namespace(n=600, repeats=1, threads=2))
+"""
+
+
+def test_profile_times_each_phase_of_the_step_it_runs(tmp_path):
+    """`taichi-dem bench profile` drives the step's own phase functions (their signatures
+    follow the step's), so it must run whenever the step changes: a small bed here."""
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-c", PROFILE_RUN], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    row = next(line for line in out.stdout.splitlines() if line.startswith("| bed 600 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    step_us, rate = float(cells[5]), float(cells[7])
+    assert all(float(c) > 0 for c in cells[2:5])            # each phase was timed
+    # the step's time is printed to the microsecond: the rate agrees to that rounding
+    assert rate == pytest.approx(600 / step_us * 1e6, rel=0.6 / step_us + 1e-3)
+    assert "roofline" in out.stdout

@@ -71,20 +71,20 @@ def run(args):
         sim.step(200)
 
         @ti.kernel
-        def loads(s: ti.template(), pool: ti.template()):
+        def loads(s: ti.template(), pool: ti.template(), meshes: ti.template()):
             for i in range(s.state.n):
-                stepping.grain_loads(s, pool, i)
+                stepping.grain_loads(s, pool, meshes, i, 0)
 
         @ti.kernel
-        def update(s: ti.template(), pool: ti.template()):
+        def update(s: ti.template(), pool: ti.template(), meshes: ti.template()):
             for i in range(s.state.n):
-                stepping.gather_and_update(s, pool, i)
+                stepping.gather_and_update(s, pool, meshes, i, 0)
 
         n = sim.n_particles
         calls = max(20, int(2e5 / n))
         snap = sim.state.to_numpy()       # the phase kernels move the grains: put them back after
-        t_loads = _per_call_us(lambda: loads(sim, sim.pool), calls, args.repeats)
-        t_update = _per_call_us(lambda: update(sim, sim.pool), calls, args.repeats)
+        t_loads = _per_call_us(lambda: loads(sim, sim.pool, sim.contacts.mesh_lists), calls, args.repeats)
+        t_update = _per_call_us(lambda: update(sim, sim.pool, sim.contacts.mesh_lists), calls, args.repeats)
         t_rebuild = _per_call_us(lambda: sim.contacts.grid.build(sim.state, sim.pool, sim.pool, True), 5, args.repeats)
         for key in ("position", "velocity", "angular_velocity"):
             getattr(sim.state, key).from_numpy(snap[key].astype(getattr(sim.state, key).to_numpy().dtype))
