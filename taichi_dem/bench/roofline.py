@@ -36,7 +36,6 @@ FLOPS_TOUCHING, BYTES_TOUCHING = 213, 196
 FLOPS_GATHER, BYTES_GATHER = 6, 52
 FLOPS_GRAIN, BYTES_GRAIN = 90, 340
 _CHAINS = 8
-_CHUNK = 512            # Taichi's CPU chunk: one task per 512 iterations
 
 
 def work_per_particle_step(listed_per_grain: float, touching_per_grain: float) -> tuple:
@@ -48,24 +47,42 @@ def work_per_particle_step(listed_per_grain: float, touching_per_grain: float) -
 
 
 def flop_ceiling(threads: int, iterations: int = 20_000_000) -> float:
-    """f64 multiply-add rate [flop/s] of ``threads`` threads (vectorised where LLVM packs the chains)."""
-    out = ti.field(ti.f64, threads * _CHUNK)
+    """f64 multiply-add rate [flop/s] of ``threads`` threads (vectorised where LLVM packs the chains).
+
+    One task per thread, as the step's workers run (:mod:`taichi_dem.workers`): the tasks meet
+    at a barrier first, so each has a thread of its own (Taichi's pool may otherwise hand both
+    to the thread that wakes first). Best of 3 runs."""
+    from taichi_dem.fields import FieldGroup
+    from taichi_dem.workers import STRIDE, WorkerTeam, team_size
+
+    workers = team_size(threads)
+    group = FieldGroup()
+    team = WorkerTeam(group, workers)
+    out = group.scalar(ti.f64, (workers * STRIDE,))
+    group.finalize()
 
     @ti.kernel
     def fma(k: ti.i32):
-        for t in range(threads * _CHUNK):
-            if t % _CHUNK == 0:                     # one task per thread
+        team.arrived[None] = 0
+        for t in range(workers * STRIDE):
+            if t % STRIDE == 0:
+                team.barrier(1)
                 acc = ti.Vector([1.0 + 1e-3 * (t + c) for c in ti.static(range(_CHAINS))], dt=ti.f64)
                 for _ in range(k):
                     acc = acc * 0.9999999 + 1e-7
                 out[t] = acc.sum()
 
+    team.reset()
     fma(10)
     ti.sync()
-    t0 = time.perf_counter()
-    fma(iterations)
-    ti.sync()
-    return 2.0 * _CHAINS * iterations * threads / (time.perf_counter() - t0)
+    best = np.inf                 # best of 3: on a shared machine a core is now and then taken
+    for _ in range(3):
+        t0 = time.perf_counter()
+        fma(iterations)
+        ti.sync()
+        best = min(best, time.perf_counter() - t0)
+    group.destroy()
+    return 2.0 * _CHAINS * iterations * workers / best
 
 
 def bandwidth(megabytes: int, repeats: int = 5) -> float:
