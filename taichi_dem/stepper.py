@@ -1,11 +1,12 @@
 """The host side of a step: launches, read-backs, and what follows them.
 
 ``step(sim, n)`` runs ``n`` steps: on the CPU, launches of the worker kernel
-(``stepping.advance_workers``), each running steps until a rebuild or a non-finite
-state is flagged; on a GPU, queues of step and rebuild launches with one read-back
-(``advance_queued``). Between launches it counts the steps done, writes the turning
-walls' motion for the next launch, re-sorts the grains every ``sort_every`` steps,
-rebuilds (and grows) the neighbour lists, and stops the run with
+(``stepping.advance_workers``), each running steps, and rebuilding the lists where
+a step asks for it, until a non-finite state or lists that outgrow the pool are
+flagged; on a GPU, queues of step and rebuild launches with one read-back
+(``advance_queued``). Between launches it counts the steps and rebuilds done,
+writes the turning walls' motion for the next launch, re-sorts the grains every
+``sort_every`` steps, grows the neighbour lists, and stops the run with
 :class:`NonFiniteStateError` naming the first bad grain.
 """
 import numpy as np
@@ -28,10 +29,11 @@ def step(sim, n: int):
         if sim._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
             batch = min(batch, sim._resort_every - sim.steps % sim._resort_every)
         if sim._on_cpu:
-            code = stepping.advance_workers(sim, sim.pool, sim.contacts.mesh_lists, batch)
+            code = stepping.advance_workers(sim, sim.contacts.grid, sim.pool, sim.contacts.mesh_lists, batch)
             if code < 0:
                 raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
                                    "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
+            sim.contacts.rebuilds += int(sim._device_rebuilds[None])
         else:
             code = advance_queued(sim, batch)
         done = code >> 2
@@ -43,9 +45,9 @@ def step(sim, n: int):
         if sim._resort_every and sim.steps % sim._resort_every == 0:
             sim._sort()
         elif code & stepping.REBUILD:
-            # on the GPU the lists were rebuilt but did not fit: grow the pool from the
+            # the lists were rebuilt on the device but did not fit: grow the pool from the
             # lists saved before that rebuild
-            sim.contacts.rebuild(save_old=sim._on_cpu)
+            sim.contacts.rebuild(save_old=False)
 
 
 def advance_queued(sim, batch: int) -> int:

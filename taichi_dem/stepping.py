@@ -13,8 +13,11 @@ Two drivers run the phases, with the same arithmetic per grain (so the same
 bits):
 
 * :func:`advance_workers` (CPU): one launch runs up to ``max_steps`` steps
-  with a team of workers (:mod:`taichi_dem.workers`) and stops after the
-  first step that raised a flag;
+  with a team of workers (:mod:`taichi_dem.workers`); after a step that asks
+  for a rebuild the workers rebuild the lists together (each its share of every
+  loop of the rebuild, meeting after each), so the launch, and the threads,
+  keep going. It stops after a step with a non-finite state, or a rebuild whose
+  lists no longer fit the pool (the host grows it);
 * :func:`advance_queued` and :func:`rebuild_queued` (GPU, Vulkan, Metal): the
   host queues step launches (two parallel loops each) with a rebuild launch
   after every few of them, up to ``GPU_QUEUE`` steps, and reads the flags back
@@ -35,7 +38,7 @@ from .forces.mesh_walls import mesh_loads, moved_off_mesh_lists
 from .forces.pairs import incoming_loads, own_pair_loads
 from .forces.walls import wall_loads
 from .integrate import positions, velocities
-from .workers import STRIDE
+from .workers import STRIDE, WHOLE
 
 REBUILD = 1
 NONFINITE = 2
@@ -99,30 +102,65 @@ def _flags(sim: ti.template()):
     return code
 
 
-@ti.kernel
-def advance_workers(sim: ti.template(), pool: ti.template(), meshes: ti.template(), max_steps: ti.i32) -> ti.i32:
-    """Up to ``max_steps`` steps on the CPU; stops after a step that raised a flag."""
+@ti.func
+def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
+                      w, step):
+    """Every worker's share of a rebuild of the pair and mesh lists, ``step`` steps into the
+    launch; 1 if the lists fit (the rebuild flag is then lowered), 0 if the pool or a mesh
+    list must grow (the host does that from the lists saved here)."""
     team = sim._team
-    team.arrived[None] = 0
+    if w == 0:
+        grid.go[None] = 1
+        grid.max_needed[None] = 0
+        for m in ti.static(range(sim._meshes.n)):
+            meshes.items[m].max_needed[None] = 0
+    team.sync(w)
+    grid.build_lists(sim.state, pool, pool, True, team, w)
+    for m in ti.static(range(sim._meshes.n)):
+        lst = meshes.items[m]
+        build_mesh_list(m, sim.state, sim._meshes, lst, lst, True, grid.skin[None], step, sim.coef[0].dt,
+                        grid.go, team, w)
+    fits = 1 if grid.max_needed[None] <= pool.capacity and pool.used[None] <= pool.slots else 0
+    for m in ti.static(range(sim._meshes.n)):
+        if meshes.items[m].max_needed[None] > meshes.items[m].capacity:
+            fits = 0
+    # read by every worker before the next write: the flag is next raised after the
+    # next step's first barrier, the counts at the next rebuild
+    if fits == 1 and w == 0:
+        sim._rebuild_flag[None] = 0
+        sim._device_rebuilds[None] += 1
+    return fits
+
+
+@ti.kernel
+def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
+                    max_steps: ti.i32) -> ti.i32:
+    """Up to ``max_steps`` steps on the CPU, rebuilding the lists where a step asks for it;
+    stops after a step that raised a non-finite flag or whose lists no longer fit."""
+    team = sim._team
+    team.start()
+    sim._device_rebuilds[None] = 0
     for t in range(team.workers * STRIDE):
         if t % STRIDE == 0:
-            lo, hi = team.span(t // STRIDE, sim.state.n)
+            w = t // STRIDE
+            lo, hi = team.span(w, sim.state.n)
             done = 0
-            generation = 0
             running = 1
             while running:
                 for i in range(lo, hi):
                     grain_loads(sim, pool, meshes, i, done)
-                generation += 1
-                team.barrier(generation)
+                team.sync(w)
                 for i in range(lo, hi):
                     gather_and_update(sim, pool, meshes, i, done)
-                generation += 1
-                team.barrier(generation)
+                team.sync(w)
                 done += 1
                 # every worker reads the same flags: they were set before the barrier and
                 # are next written after the following one
-                if _flags(sim) != 0 or done >= max_steps or team.failed[None] != 0:
+                code = _flags(sim)
+                if code == REBUILD:
+                    if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 1:
+                        code = 0
+                if code != 0 or done >= max_steps or team.failed[None] != 0:
                     running = 0
             if t == 0:
                 sim._steps_done[None] = done
@@ -174,12 +212,14 @@ def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template(),
     saved ones), and the host grows the pool from the lists saved here
     (NeighbourList.rebuild(save_old=False))."""
     grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
-    grid.build_lists(sim.state, pool, pool, True)
+    grid.max_needed[None] = 0
+    grid.build_lists(sim.state, pool, pool, True, WHOLE, 0)
     fits = 1
     for w in ti.static(range(sim._meshes.n)):
         lst = meshes.items[w]
+        lst.max_needed[None] = 0
         build_mesh_list(w, sim.state, sim._meshes, lst, lst, True, grid.skin[None], sim._steps_done[None],
-                        sim.coef[0].dt, grid.go)
+                        sim.coef[0].dt, grid.go, WHOLE, 0)
         if lst.max_needed[None] > lst.capacity:
             fits = 0
     if grid.go[None] == 1:

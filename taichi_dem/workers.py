@@ -15,7 +15,8 @@ in cell order (:mod:`taichi_dem.reorder`), so the owned ranges are slabs of
 the scene, like MPI ranks' domains, and little crosses between the cores.
 
 The barrier counts arrivals in one integer: the ``g``-th barrier of a launch
-is passed when ``W g`` workers have arrived. A launch that cannot give every
+is passed when ``W g`` workers have arrived; each worker counts the barriers it
+has passed (:meth:`WorkerTeam.sync`). A launch that cannot give every
 worker its own thread would deadlock, so :func:`team_size` first checks that
 ``W`` workers do meet (once per process) and falls back to one worker.
 """
@@ -27,6 +28,7 @@ import taichi as ti
 
 STRIDE = 512            # Taichi's CPU chunk: iteration w * STRIDE is the first of chunk w
 SPIN_LIMIT = 1 << 28    # spins before a barrier gives up (seconds: only a broken launch gets there)
+PAD = 16                # i32 entries between two workers' counters (a cache line each)
 
 _checked: dict = {}
 
@@ -41,11 +43,28 @@ class WorkerTeam:
         self.arrived = group.scalar(ti.i32)     # arrivals at barriers in this launch
         self.zero = group.scalar(ti.i32)        # 0, read at run time (an atomic add of a literal 0 is folded away)
         self.failed = group.scalar(ti.i32)      # 1 when a barrier gave up
+        self.passed = group.scalar(ti.i32, (workers * PAD,))   # barriers worker w passed, at w * PAD
 
     def reset(self):
         """Zero the fields (a new field need not be zero off the CPU)."""
         for f in (self.arrived, self.zero, self.failed):
             f[None] = 0
+        self.passed.fill(0)
+
+    @ti.func
+    def start(self):
+        """At the top of a launch, before its workers' loop: no arrivals, no barrier passed."""
+        self.arrived[None] = 0
+        for w in range(self.workers):
+            self.passed[w * PAD] = 0
+
+    @ti.func
+    def sync(self, w):
+        """Worker ``w`` waits at the next barrier of the launch until every worker is there."""
+        if ti.static(self.workers > 1):
+            g = self.passed[w * PAD] + 1
+            self.passed[w * PAD] = g
+            self.barrier(g)
 
     @ti.func
     def span(self, w, n):
@@ -97,3 +116,21 @@ def team_size(threads: int) -> int:
                           "thread): stepping on one thread", RuntimeWarning, stacklevel=2)
         _checked[key] = 1 if failed else threads
     return _checked[key]
+
+
+@ti.data_oriented
+class WholeLoops:
+    """The loop plan of a kernel's top-level loops (each over all items, parallel or serial as
+    it is configured), for code that also runs inside a team's workers (``span`` / ``sync``
+    with ``w = 0``): the rebuild on the host and on a GPU."""
+
+    @ti.func
+    def span(self, w, n):
+        return 0, n
+
+    @ti.func
+    def sync(self, w):
+        pass
+
+
+WHOLE = WholeLoops()

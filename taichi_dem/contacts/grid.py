@@ -21,6 +21,7 @@ import math
 import taichi as ti
 
 from ..fields import FieldGroup
+from ..workers import WHOLE
 from .scan import SCAN_BLOCK, exclusive_scan
 
 
@@ -111,29 +112,39 @@ class HashGrid:
         when ``save_old``); a return above ``pool.capacity`` means the pool must grow.
         """
         self.go[None] = 1
-        self.build_lists(state, pool, old, save_old)
+        self.max_needed[None] = 0
+        self.build_lists(state, pool, old, save_old, WHOLE, 0)
         return self.max_needed[None]
 
     @ti.func
     def build_lists(self, state: ti.template(), pool: ti.template(), old: ti.template(),
-                    save_old: ti.template()):
-        """The rebuild's loops, each a no-op unless ``go`` is 1: so a GPU can queue a rebuild
-        after every step and let the step's own flag decide (stepping.rebuild_queued)."""
-        self.max_needed[None] = 0
+                    save_old: ti.template(), plan: ti.template(), w):
+        """The rebuild's loops, each a no-op unless ``go`` is 1 (so a GPU can queue a rebuild
+        after every step and let the step's own flag decide: stepping.rebuild_queued).
+
+        ``plan`` runs the loops: ``WHOLE``, each a top-level loop of the kernel (``w = 0``);
+        or a :class:`~taichi_dem.workers.WorkerTeam`, whose worker ``w`` runs its share of
+        each loop and meets the others after it (a rebuild inside the CPU step launch).
+        ``max_needed`` must be zeroed before (by one worker, before a barrier)."""
+        serial = ti.static(self.serial)
         # 1. keep the previous lists and their history
         if ti.static(save_old):
-            ti.loop_config(serialize=ti.static(self.serial))
-            for i in range(self.n):
+            lo_s, hi_s = plan.span(w, self.n)
+            ti.loop_config(serialize=serial)
+            for i in range(lo_s, hi_s):
                 if self.go[None] == 1:
                     pool.save_lists(i)
         # 2. count grains per bucket
-        ti.loop_config(serialize=ti.static(self.serial))
-        for b in range(self.n_buckets):
+        lo_b, hi_b = plan.span(w, self.n_buckets)
+        ti.loop_config(serialize=serial)
+        for b in range(lo_b, hi_b):
             if self.go[None] == 1:
                 self.bucket_count[b] = 0
                 self.cursor[b] = 0
-        ti.loop_config(serialize=ti.static(self.serial))
-        for i in range(self.n):
+        plan.sync(w)
+        lo, hi = plan.span(w, self.n)
+        ti.loop_config(serialize=serial)
+        for i in range(lo, hi):
             if self.go[None] == 0:
                 continue
             pool.in_count[i] = 0
@@ -144,20 +155,22 @@ class HashGrid:
             b = self.hash(c)
             self.bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
+        plan.sync(w)
         # 3. bucket starts: the exclusive prefix sum of the counts
         exclusive_scan(self.bucket_count, self.bucket_start, self.block_sum, self.filled, self.n_buckets,
-                       self.go, ti.static(self.serial))
+                       self.go, serial, plan, w)
         # 4. scatter grain indices into their buckets
-        ti.loop_config(serialize=ti.static(self.serial))
-        for i in range(self.n):
+        ti.loop_config(serialize=serial)
+        for i in range(lo, hi):
             if self.go[None] == 0:
                 continue
             b = self.bucket[i]
             slot = ti.atomic_add(self.cursor[b], 1)
             self.sorted[self.bucket_start[b] + slot] = i
-        # 5. each grain's partners j > i within reach, sorted, with their history carried over
-        ti.loop_config(serialize=ti.static(self.serial))
-        for i in range(self.n):
+        plan.sync(w)
+        # 5. each grain's partners j > i within reach, sorted
+        ti.loop_config(serialize=serial)
+        for i in range(lo, hi):
             if self.go[None] == 0:
                 continue
             r_i = state.position[i]
@@ -181,10 +194,11 @@ class HashGrid:
             kept = ti.min(found, pool.capacity)
             pool.count[i] = kept
             pool.sort_row(pool.partner, i, kept)
+        plan.sync(w)
         # 6. each grain's slots, then its pairs' history carried over into them
-        pool.assign_slots(self.go, ti.static(self.serial))
-        ti.loop_config(serialize=ti.static(self.serial))
-        for i in range(self.n):
+        pool.assign_slots(self.go, serial, plan, w)
+        ti.loop_config(serialize=serial)
+        for i in range(lo, hi):
             if self.go[None] == 1:
                 pool.carry_history(i, old)
         # 7. incoming lists: the slots naming each grain as partner, sorted. One iteration per
@@ -193,15 +207,16 @@ class HashGrid:
         #    its body holds an integer atomic, which dropped every third partner's pair from
         #    the incoming lists (its load on the partner was never applied). Keep atomics out
         #    of nested loops (see tests/test_contact_pool.py::test_incoming_lists_*).
-        ti.loop_config(serialize=ti.static(self.serial))
-        for i, k in ti.ndrange(self.n, pool.capacity):
+        ti.loop_config(serialize=serial)
+        for i, k in ti.ndrange((lo, hi), pool.capacity):
             if self.go[None] == 1 and k < pool.count[i]:
                 j = pool.partner[i, k]
                 s = ti.atomic_add(pool.in_count[j], 1)
                 if s < pool.capacity:
                     pool.incoming[j, s] = pool.start[i] + k
-        ti.loop_config(serialize=ti.static(self.serial))
-        for j in range(self.n):
+        plan.sync(w)
+        ti.loop_config(serialize=serial)
+        for j in range(lo, hi):
             if self.go[None] == 0:
                 continue
             needed = pool.in_count[j]
@@ -209,3 +224,4 @@ class HashGrid:
             kept = ti.min(needed, pool.capacity)
             pool.in_count[j] = kept
             pool.sort_row(pool.incoming, j, kept)
+        plan.sync(w)

@@ -150,12 +150,16 @@ class MeshContactList:
 
 @ti.func
 def build_mesh_list(w: ti.template(), state: ti.template(), meshes: ti.template(), lst: ti.template(),
-                    old: ti.template(), save_old: ti.template(), skin, step, dt, go: ti.template()):
+                    old: ti.template(), save_old: ti.template(), skin, step, dt, go: ti.template(),
+                    plan: ti.template(), worker):
     """Rebuild mesh ``w``'s list ``lst`` for every grain (``old``: the previous lists), with
-    the mesh where it is ``step`` steps into the launch; a no-op unless ``go`` is 1."""
-    lst.max_needed[None] = 0
+    the mesh where it is ``step`` steps into the launch; a no-op unless ``go`` is 1.
+    ``plan`` and ``worker`` run the loop as in ``HashGrid.build_lists``; ``lst.max_needed``
+    must be zeroed before."""
     cos_t, sin_t = meshes.turn(w, step, dt)
-    for i in range(state.n):
+    lo, hi = plan.span(worker, state.n)
+    for i in range(lo, hi):
         if go[None] == 1:
             c = meshes.to_mesh(w, state.position[i], cos_t, sin_t)
             lst.build_row(i, c, state.radius[i] + skin, meshes.meshes[w], old, save_old)
+    plan.sync(worker)

@@ -14,6 +14,7 @@ from .grid import HashGrid
 from .mesh_list import MeshContactList, build_mesh_list
 from .pool import ContactPool
 from ..reorder import permute_pairs
+from ..workers import WHOLE
 
 
 @ti.data_oriented
@@ -158,7 +159,8 @@ def _build_mesh(w: ti.template(), state: ti.template(), meshes: ti.template(), c
     """Rebuild mesh ``w``'s list into ``lst`` (the mesh where the next launch starts);
     return the most features a grain needed."""
     lst.go[None] = 1
-    build_mesh_list(w, state, meshes, lst, old, save_old, skin, 0, coef[0].dt, lst.go)
+    lst.max_needed[None] = 0
+    build_mesh_list(w, state, meshes, lst, old, save_old, skin, 0, coef[0].dt, lst.go, WHOLE, 0)
     return lst.max_needed[None]
 
 

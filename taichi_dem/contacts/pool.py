@@ -180,9 +180,9 @@ class ContactPool:
                     self.old_theta_tw[base + k] = self.theta_tw[base + k]
 
     @ti.func
-    def assign_slots(self, go: ti.template(), serial: ti.template()):
+    def assign_slots(self, go: ti.template(), serial: ti.template(), plan: ti.template(), w):
         """``start`` from the counts, and ``used``: the slots the lists need."""
-        exclusive_scan(self.count, self.start, self.block_sum, self.used, self.n, go, serial)
+        exclusive_scan(self.count, self.start, self.block_sum, self.used, self.n, go, serial, plan, w)
 
     @ti.func
     def sort_row(self, table: ti.template(), i, n_slots):

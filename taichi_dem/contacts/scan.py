@@ -12,12 +12,15 @@ def n_blocks(n: int) -> int:
 
 @ti.func
 def exclusive_scan(counts: ti.template(), starts: ti.template(), block_sum: ti.template(),
-                   total: ti.template(), n: ti.template(), go: ti.template(), serial: ti.template()):
+                   total: ti.template(), n: ti.template(), go: ti.template(), serial: ti.template(),
+                   plan: ti.template(), w):
     """``starts[i] = counts[0] + ... + counts[i - 1]`` for ``i < n`` and ``total[None]`` the
     sum of all; each loop a no-op unless ``go[None]`` is 1. ``block_sum`` holds
-    :func:`n_blocks` ``(n)`` entries."""
+    :func:`n_blocks` ``(n)`` entries. ``plan`` and ``w``: who runs the loops
+    (:meth:`taichi_dem.contacts.grid.HashGrid.build_lists`); the counts must be final."""
+    lo, hi = plan.span(w, block_sum.shape[0])
     ti.loop_config(serialize=serial)
-    for blk in range(block_sum.shape[0]):
+    for blk in range(lo, hi):
         if go[None] == 1:
             s = 0
             for t in range(SCAN_BLOCK):
@@ -26,15 +29,21 @@ def exclusive_scan(counts: ti.template(), starts: ti.template(), block_sum: ti.t
                     starts[i] = s
                     s += counts[i]
             block_sum[blk] = s
+    plan.sync(w)
+    one_lo, one_hi = plan.span(w, 1)
     ti.loop_config(serialize=serial)
-    for _ in range(go[None]):
-        s = 0
-        for blk in range(block_sum.shape[0]):
-            part = block_sum[blk]
-            block_sum[blk] = s
-            s += part
-        total[None] = s
+    for _ in range(one_lo, one_hi):
+        if go[None] == 1:
+            s = 0
+            for blk in range(block_sum.shape[0]):
+                part = block_sum[blk]
+                block_sum[blk] = s
+                s += part
+            total[None] = s
+    plan.sync(w)
+    lo_i, hi_i = plan.span(w, n)
     ti.loop_config(serialize=serial)
-    for i in range(n):
+    for i in range(lo_i, hi_i):
         if go[None] == 1:
             starts[i] += block_sum[i // SCAN_BLOCK]
+    plan.sync(w)
