@@ -63,7 +63,7 @@ def build_fields(sim):
     sim._bad_grain = g.scalar(ti.i32)
     sim._steps_done = g.scalar(ti.i32)
     sim._active = g.scalar(ti.i32)              # GPU queue: 1 while the queued steps run
-    sim._device_rebuilds = g.scalar(ti.i32)     # GPU queue: rebuilds the device ran
+    sim._device_rebuilds = g.scalar(ti.i32)     # rebuilds the device ran in the last launch or queue
     sim._team = WorkerTeam(g, workers)
     g.finalize()
     sim.coef = sim._coefs.allocate(sim.real)
@@ -82,7 +82,7 @@ def build_fields(sim):
     sim._serial = n <= serial_below()
     sim.contacts = NeighbourList(sim.state, sim.periodic, sim.effects, cell_size, sim.skin,
                                   sim.contacts_per_grain, sim._serial, meshes=sim._meshes,
-                                  coef=sim.coef)
+                                  coef=sim.coef, slots=sim._pool_slots)
     sim._built = True
     sim.contacts.rebuild(save_old=True)
     if not sim._resuming:

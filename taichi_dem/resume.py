@@ -29,7 +29,8 @@ def state_dict(sim) -> dict:
         "material": dataclasses.asdict(sim.material),
         "effects": dataclasses.asdict(sim.effects),
         "dt": sim.dt, "precision": sim.precision, "periodic": sim.periodic_spec,
-        "skin": sim.skin_request, "capacity": sim.pool.capacity, "origin": sim.origin.tolist(),
+        "skin": sim.skin_request, "capacity": sim.pool.capacity, "slots": sim.pool.slots,
+        "origin": sim.origin.tolist(),
         "walls": [wall_record(w) for w in sim.walls],
         "drum_speed": {str(k): v for k, v in sim.drums.speeds.items()},
         "drum_angle": {str(k): sim.drum_angle(k) for k in sim.drums.turns},
@@ -72,6 +73,7 @@ def from_state_dict(state: dict):
     sim.add_particles(fields["position"].astype(np.float64) + np.asarray(cfg["origin"]),
                       radius=fields["radius"].astype(np.float64))
     sim._resuming = True
+    sim._pool_slots = cfg.get("slots")     # the pool as it was (older checkpoints: capacity x N)
     sim.build()
     sim._ids = data["state_ids"] if "state_ids" in data else np.arange(len(fields["radius"]))
     for name in ParticleState.FIELDS:

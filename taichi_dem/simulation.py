@@ -94,6 +94,7 @@ class Simulation:
         self._built = False
         _LIVE.add(self)
         self._resuming = False        # set by checkpoint.load: no start-up checks on a continued state
+        self._pool_slots = None       # the pool's slots at the build (a resumed run: the saved run's)
         self.steps = 0
         self.contacts = None           # the neighbour list (grid + contact pool), made by build
 

@@ -13,7 +13,8 @@ import numpy as np
 
 from . import stepping
 
-MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result)
+MAX_STEPS_PER_LAUNCH = 1 << 20   # CPU: steps one worker launch may run (its count must fit the i32 result;
+                                 # the barrier count bounds it too: WorkerTeam.max_steps_per_launch)
 
 
 class NonFiniteStateError(FloatingPointError):
@@ -25,7 +26,7 @@ def step(sim, n: int):
     sim.build()
     remaining = n
     while remaining > 0:
-        batch = min(remaining, MAX_STEPS_PER_LAUNCH)
+        batch = min(remaining, MAX_STEPS_PER_LAUNCH, sim._team.max_steps_per_launch(sim._meshes.n))
         if sim._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
             batch = min(batch, sim._resort_every - sim.steps % sim._resort_every)
         if sim._on_cpu:
@@ -42,12 +43,12 @@ def step(sim, n: int):
         sim._write_wall_motion()
         if code & stepping.NONFINITE:
             raise_nonfinite(sim)
+        if code & stepping.REBUILD:
+            # the lists were rebuilt on the device but did not fit: grow the pool from the
+            # lists saved before that rebuild (before a re-sort reads the lists)
+            sim.contacts.rebuild(save_old=False)
         if sim._resort_every and sim.steps % sim._resort_every == 0:
             sim._sort()
-        elif code & stepping.REBUILD:
-            # the lists were rebuilt on the device but did not fit: grow the pool from the
-            # lists saved before that rebuild
-            sim.contacts.rebuild(save_old=False)
 
 
 def advance_queued(sim, batch: int) -> int:

@@ -28,8 +28,9 @@ bits):
   as on the CPU. A non-finite state, or lists that no longer fit the pool, keep
   their flag up, so the host sees the state of the step that raised it.
 
-Both return ``steps_done * 4 + flags`` (``REBUILD = 1``, ``NONFINITE = 2``;
--1: the workers' barrier gave up); the queue also gives the rebuilds it ran.
+Both return ``steps_done * 4 + flags`` (``REBUILD = 1``: lists that no longer fit
+the pool, ``NONFINITE = 2``; -1: the workers' barrier gave up); the queue also
+gives the rebuilds it ran, the workers leave theirs in ``sim._device_rebuilds``.
 """
 import taichi as ti
 

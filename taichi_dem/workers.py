@@ -29,6 +29,7 @@ import taichi as ti
 STRIDE = 512            # Taichi's CPU chunk: iteration w * STRIDE is the first of chunk w
 SPIN_LIMIT = 1 << 28    # spins before a barrier gives up (seconds: only a broken launch gets there)
 PAD = 16                # i32 entries between two workers' counters (a cache line each)
+BARRIERS_PER_REBUILD = 16   # at least those of HashGrid.build_lists (13), plus one per mesh
 
 _checked: dict = {}
 
@@ -65,6 +66,11 @@ class WorkerTeam:
             g = self.passed[w * PAD] + 1
             self.passed[w * PAD] = g
             self.barrier(g)
+
+    def max_steps_per_launch(self, n_meshes: int) -> int:
+        """Steps a launch may run before the barrier count (an i32 of all arrivals) could wrap:
+        two barriers a step, and a rebuild's (at most one a step)."""
+        return max(1, (2**31 - 1) // (self.workers * (BARRIERS_PER_REBUILD + 2 + n_meshes)))
 
     @ti.func
     def span(self, w, n):

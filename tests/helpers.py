@@ -54,3 +54,18 @@ def fitted_acceleration(sim, samples, steps_between, grain=0, axis=0):
         t.append(sim.time)
         v.append(sim.snapshot()["velocity"][grain, axis])
     return np.polyfit(t, v, 1)[0]
+
+
+def converging_cluster(contacts_per_grain, sort_every):
+    """125 grains of a jittered 5 x 5 x 5 lattice thrown at its centre (no gravity): contacts
+    appear all at once, so a pool that starts with one slot per grain must grow mid-run."""
+    import taichi_dem as td
+    mat = td.Material()
+    idx = np.stack(np.meshgrid(*[np.arange(5)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    pos = (idx - 2.0) * 2.5 * mat.radius
+    pos += np.random.default_rng(1).uniform(-0.1, 0.1, pos.shape) * mat.radius
+    sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50),
+                        contacts_per_grain=contacts_per_grain, sort_every=sort_every)
+    sim.add_particles(pos, velocity=-pos * 40.0)
+    return sim
+

@@ -113,3 +113,18 @@ def test_load_refuses_other_files(tmp_path):
     np.savez(tmp_path / "x.npz", config=np.array('{"format": "other"}'))
     with pytest.raises(ValueError, match="is not a 'taichi_dem checkpoint 1' file"):
         td.Simulation.load(str(tmp_path / "x.npz"))
+
+
+def test_a_resumed_run_keeps_the_pool_it_had():
+    """The pool's rows (the longest list) and its slots (all pairs) grow apart: a resumed run
+    gets both as they were, not rows x N slots, and goes on to the bit."""
+    from helpers import converging_cluster
+    a = converging_cluster(1, 10**9)
+    a.step(2300)
+    assert a.pool.capacity > 1 and a.pool.slots < a.pool.capacity * a.n_particles
+    b = td.Simulation.from_state_dict(a.state_dict())
+    assert (b.pool.capacity, b.pool.slots) == (a.pool.capacity, a.pool.slots)
+    for sim in (a, b):
+        sim.step(300)
+    for key in ("position", "velocity", "angular_velocity"):
+        np.testing.assert_array_equal(a.snapshot()[key], b.snapshot()[key])

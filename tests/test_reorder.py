@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from helpers import lattice_cluster
+from helpers import converging_cluster, lattice_cluster
 from taichi_dem import reorder
 from taichi_dem.timestep import settling_material
 
@@ -142,3 +142,23 @@ def test_sort_every_is_validated():
         td.Simulation(sort_every=-1)
     with pytest.raises(TypeError, match="sort_every"):
         td.Simulation(sort_every=2.5)
+
+
+def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact():
+    """On the CPU a rebuild runs inside the step launch; when its lists do not fit, the host
+    grows the pool from the lists saved before it. A re-sort due at that same step must come
+    after the growth (it reads the lists): the run equals one whose pool never had to grow."""
+    step_of_growth = 2211          # the second growth of this run: checked below
+    grows = converging_cluster(1, step_of_growth)
+    grows.step(step_of_growth - 1)
+    before = (grows.pool.capacity, grows.pool.slots)
+    grows.step(1)
+    assert (grows.pool.capacity, grows.pool.slots) != before, "the pool no longer grows at this step"
+    grows.step(100)
+    roomy = converging_cluster(32, step_of_growth)
+    roomy.step(step_of_growth + 100)
+    assert roomy.pool.capacity == 32                   # it never grew
+    a, b = grows.snapshot(), roomy.snapshot()
+    for key in ("position", "velocity", "angular_velocity"):
+        assert np.array_equal(a[key], b[key]), key
+    assert grows.rebuilds == roomy.rebuilds

@@ -8,8 +8,9 @@ the origin costs nothing extra); a bucket may hold grains of several cells,
 and a grain is taken as a neighbour only if its own cell is the one being
 scanned, so hash collisions never duplicate a pair.
 
-One rebuild is one kernel launch: save the old lists, count grains per
-bucket, prefix-sum the counts (per block in parallel, then the block sums),
+One rebuild is one pass of loops (a kernel of its own on the host and on a
+GPU, or, on the CPU, run by the step's workers inside the step launch): save
+the old lists, count grains per bucket, prefix-sum the counts (per block in parallel, then the block sums),
 scatter grain indices, build each grain's sorted half list (partners
 ``j > i``), give the pairs their slots (a prefix sum of the counts) carrying
 the history over, then the sorted incoming lists. The lists are rebuilt when any grain has moved more than
@@ -109,7 +110,8 @@ class HashGrid:
         """Rebuild every grain's partner list into ``pool``; return the largest count needed.
 
         ``old`` holds the previous lists in its ``old_*`` buffers (saved first
-        when ``save_old``); a return above ``pool.capacity`` means the pool must grow.
+        when ``save_old``); ``pool.fits(returned)`` says whether the pool must grow (a row
+        too short, or more pairs than ``pool.slots``).
         """
         self.go[None] = 1
         self.max_needed[None] = 0

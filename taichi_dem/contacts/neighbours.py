@@ -34,12 +34,12 @@ class NeighbourList:
     """The hashed grid and the contact pool of ``state``'s grains."""
 
     def __init__(self, state, periodic, effects, cell_size: float, skin: float, capacity: int,
-                 serial: bool, meshes=None, coef=None, mesh_capacity: int = 8):
+                 serial: bool, meshes=None, coef=None, mesh_capacity: int = 8, slots: int | None = None):
         self.state = state
         self.effects = effects
         self.skin = skin
         self.grid = HashGrid(state.n, cell_size, skin, periodic, state.real, serial)
-        self.pool = ContactPool(state.n, capacity, state.real, effects)
+        self.pool = ContactPool(state.n, capacity, state.real, effects, slots)
         self.meshes = meshes
         self.coef = coef                 # the coefficient field (its dt turns the meshes)
         n_meshes = 0 if meshes is None else meshes.n
@@ -170,7 +170,7 @@ def count_touching(state: ti.template(), pool: ti.template(), periodic: ti.templ
     total = 0
     for i in range(state.n):
         # count in a thread-local variable: an atomic (total += 1) inside the nested loop
-        # would cut that loop short on Mesa's lavapipe (see contacts/grid.py, step 6)
+        # would cut that loop short on Mesa's lavapipe (see contacts/grid.py, step 7)
         touching = 0
         for k in range(pool.count[i]):
             j = pool.partner[i, k]

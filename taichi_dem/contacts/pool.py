@@ -4,8 +4,9 @@ Half lists: row ``partner[i, :count[i]]`` holds the partners ``j > i`` within
 the Verlet reach ``R_i + R_j + skin`` at the last rebuild, sorted by ``j``.
 Each listed pair owns one *slot* of the flat per-pair arrays: pair ``(i, k)``
 is slot ``start[i] + k``, where ``start`` is the prefix sum of the counts, so a
-grain's pairs sit side by side and the arrays hold as many slots as there are
-pairs (plus headroom), not N times the longest list. Each grain also has an
+grain's pairs sit side by side and the arrays hold ``slots`` entries, set by the
+number of pairs (``contacts_per_grain`` N to start with, grown by 1.25 times what
+a rebuild needs when it falls short; never shrunk), not N times the longest list. Each grain also has an
 *incoming* list: ``incoming[j, s]`` is the slot of every pair whose partner is
 ``j``, ascending, so that loads are gathered per grain without float atomics
 and in a fixed order (runs are reproducible with any thread count).
