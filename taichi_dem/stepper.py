@@ -43,11 +43,15 @@ def step(sim, n: int):
         sim._write_wall_motion()
         if code & stepping.NONFINITE:
             raise_nonfinite(sim)
+        sort_due = sim._resort_every and sim.steps % sim._resort_every == 0
         if code & stepping.REBUILD:
-            # the lists were rebuilt on the device but did not fit: grow the pool from the
-            # lists saved before that rebuild (before a re-sort reads the lists)
-            sim.contacts.rebuild(save_old=False)
-        if sim._resort_every and sim.steps % sim._resort_every == 0:
+            # one CPU worker: a rebuild is asked for (a re-sort does one anyway); a team or a
+            # GPU: the lists were rebuilt on the device but did not fit, so grow the pool from
+            # the lists saved before that rebuild, before a re-sort reads them
+            asked = sim._on_cpu and sim._team.workers == 1
+            if not (asked and sort_due):
+                sim.contacts.rebuild(save_old=asked)
+        if sort_due:
             sim._sort()
 
 

@@ -14,10 +14,11 @@ bits):
 
 * :func:`advance_workers` (CPU): one launch runs up to ``max_steps`` steps
   with a team of workers (:mod:`taichi_dem.workers`); after a step that asks
-  for a rebuild the workers rebuild the lists together (each its share of every
+  for a rebuild a team of two or more rebuilds the lists together (each its share of every
   loop of the rebuild, meeting after each), so the launch, and the threads,
-  keep going. It stops after a step with a non-finite state, or a rebuild whose
-  lists no longer fit the pool (the host grows it);
+  keep going (one worker stops and the host rebuilds). It stops after a step
+  with a non-finite state, or a rebuild whose lists no longer fit the pool (the
+  host grows it);
 * :func:`advance_queued` and :func:`rebuild_queued` (GPU, Vulkan, Metal): the
   host queues step launches (two parallel loops each) with a rebuild launch
   after every few of them, up to ``GPU_QUEUE`` steps, and reads the flags back
@@ -158,9 +159,12 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
                 # every worker reads the same flags: they were set before the barrier and
                 # are next written after the following one
                 code = _flags(sim)
-                if code == REBUILD:
-                    if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 1:
-                        code = 0
+                # a team rebuilds in the launch (its threads stay awake); one worker hands the
+                # rebuild to the host, which keeps this kernel, compiled for every scene, small
+                if ti.static(team.workers > 1):
+                    if code == REBUILD:
+                        if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 1:
+                            code = 0
                 if code != 0 or done >= max_steps or team.failed[None] != 0:
                     running = 0
             if t == 0:

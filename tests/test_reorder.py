@@ -144,10 +144,13 @@ def test_sort_every_is_validated():
         td.Simulation(sort_every=2.5)
 
 
-def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact():
-    """On the CPU a rebuild runs inside the step launch; when its lists do not fit, the host
-    grows the pool from the lists saved before it. A re-sort due at that same step must come
-    after the growth (it reads the lists): the run equals one whose pool never had to grow."""
+def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact(monkeypatch):
+    """On the CPU a team of workers rebuilds inside the step launch; when its lists do not fit,
+    the host grows the pool from the lists saved before it. A re-sort due at that same step
+    must come after the growth (it reads the lists): the run equals one whose pool never had
+    to grow."""
+    from taichi_dem import backend
+    monkeypatch.setattr(backend, "WORKERS_FROM", 0)     # a team for these 125 grains
     step_of_growth = 2211          # the second growth of this run: checked below
     grows = converging_cluster(1, step_of_growth)
     grows.step(step_of_growth - 1)
@@ -158,6 +161,7 @@ def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact():
     roomy = converging_cluster(32, step_of_growth)
     roomy.step(step_of_growth + 100)
     assert roomy.pool.capacity == 32                   # it never grew
+    assert grows._team.workers == roomy._team.workers == 2
     a, b = grows.snapshot(), roomy.snapshot()
     for key in ("position", "velocity", "angular_velocity"):
         assert np.array_equal(a[key], b[key]), key
