@@ -105,6 +105,16 @@ def _flags(sim: ti.template()):
 
 
 @ti.func
+def lists_fit(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template()):
+    """1 if the lists just rebuilt fit: the pool's rows and slots, and each mesh list; else 0."""
+    fits = 1 if grid.max_needed[None] <= pool.capacity and pool.used[None] <= pool.slots else 0
+    for m in ti.static(range(sim._meshes.n)):
+        if meshes.items[m].max_needed[None] > meshes.items[m].capacity:
+            fits = 0
+    return fits
+
+
+@ti.func
 def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
                       w, step):
     """Every worker's share of a rebuild of the pair and mesh lists, ``step`` steps into the
@@ -122,10 +132,7 @@ def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template
         lst = meshes.items[m]
         build_mesh_list(m, sim.state, sim._meshes, lst, lst, True, grid.skin[None], step, sim.coef[0].dt,
                         grid.go, team, w)
-    fits = 1 if grid.max_needed[None] <= pool.capacity and pool.used[None] <= pool.slots else 0
-    for m in ti.static(range(sim._meshes.n)):
-        if meshes.items[m].max_needed[None] > meshes.items[m].capacity:
-            fits = 0
+    fits = lists_fit(sim, grid, pool, meshes)
     # read by every worker before the next write: the flag is next raised after the
     # next step's first barrier, the counts at the next rebuild
     if fits == 1 and w == 0:
@@ -219,16 +226,13 @@ def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template(),
     grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
     grid.max_needed[None] = 0
     grid.build_lists(sim.state, pool, pool, True, WHOLE, 0)
-    fits = 1
     for w in ti.static(range(sim._meshes.n)):
         lst = meshes.items[w]
         lst.max_needed[None] = 0
         build_mesh_list(w, sim.state, sim._meshes, lst, lst, True, grid.skin[None], sim._steps_done[None],
                         sim.coef[0].dt, grid.go, WHOLE, 0)
-        if lst.max_needed[None] > lst.capacity:
-            fits = 0
     if grid.go[None] == 1:
-        if grid.max_needed[None] <= pool.capacity and pool.used[None] <= pool.slots and fits == 1:
+        if lists_fit(sim, grid, pool, meshes) == 1:
             sim._rebuild_flag[None] = 0
             sim._device_rebuilds[None] += 1
         else:
