@@ -64,9 +64,11 @@ def incoming_loads(j, state: ti.template(), pool: ti.template()):
     force = zero
     torque = zero
     for s in range(pool.in_count[j]):
+        # a select, not a branch: a third of the listed pairs touch, a branch the CPU cannot
+        # predict (a slot that does not touch adds an exact zero)
         slot = pool.incoming[j, s]
-        if pool.touching[slot]:
-            force -= pool.pair_force[slot]
-            if ti.static(pool.has_torque):
-                torque += pool.partner_torque[slot]
+        touching = pool.touching[slot] != 0
+        force -= ti.select(touching, pool.pair_force[slot], zero)
+        if ti.static(pool.has_torque):
+            torque += ti.select(touching, pool.partner_torque[slot], zero)
     return force, torque
