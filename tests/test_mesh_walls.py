@@ -198,7 +198,8 @@ def test_mesh_drum_resumes_bit_for_bit_and_ignores_the_grains_order(tmp_path):
     """A checkpoint of a turning mesh drum (its angle, the grain-mesh lists and their
     histories) continues as the uninterrupted run, to the bit; a run whose grains are
     re-sorted in memory every 250 steps follows it to the rounding of the loads' sums in
-    another order (a lost history would move a grain by far more)."""
+    another order (a lost history would move a grain by far more), and its re-sorts keep
+    the mesh lists it has (no recompilation)."""
     a, wall = mesh_drum_scene()
     a.step(2000)
     a.set_drum_speed(wall, 6.0)
@@ -210,8 +211,12 @@ def test_mesh_drum_resumes_bit_for_bit_and_ignores_the_grains_order(tmp_path):
     b.step(900)
     c, wall_c = mesh_drum_scene(sort_every=250)
     c.step(2000)
+    lists_c = c.contacts.mesh_lists
     c.set_drum_speed(wall_c, 6.0)
     c.step(1500)
+    # the re-sorts keep the lists' holder (no list grew): the step kernels take it as a template
+    # argument, and a new one made them compile again at every sort
+    assert c.contacts.mesh_lists is lists_c
     assert a.drum_angle(wall) == b.drum_angle(wall) == pytest.approx(6.0 * 1500 * a.dt)
     held = a.contacts.mesh_lists.items[0]
     assert held.xi_t.to_numpy().any()                  # the grains lean on the mesh with friction

@@ -92,13 +92,17 @@ class NeighbourList:
         ``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...) arrays;
         ``mesh_lists``: per mesh wall, ``(count, feature, history)`` alike."""
         items = list(self.mesh_lists.items)
+        grew = False
         for w, (m_count, feature, m_history) in enumerate(mesh_lists):
             if feature.shape[1] > items[w].capacity:
                 bigger = MeshContactList(self.state.n, feature.shape[1], self.state.real, self.effects)
                 items[w].destroy()
                 items[w] = bigger
+                grew = True
             _put_old(items[w], m_count, feature, m_history, "old_feature")
-        if mesh_lists:
+        # a new holder only when a list was replaced: the step kernels take it as a template
+        # argument, so a new one recompiles them (~1 s), as every re-sort of a mesh scene did
+        if grew:
             self.mesh_lists = MeshLists(items)
         pool = self.pool
         k, total = partner.shape[1], int(np.sum(count))
