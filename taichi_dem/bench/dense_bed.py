@@ -112,17 +112,28 @@ def make_sim(position, mat, effects, skin=None, precision="f64", extra_walls=0):
     return sim
 
 
-def particle_steps_per_second(sim, steps, repeats):
+def particle_steps_per_second(sim, steps, repeats, warmup=20):
     """Median particle-steps/s of ``sim`` over ``repeats`` runs of ``steps``, and every run's."""
-    return interleaved_rates([sim], steps, repeats)[0]
+    return interleaved_rates([sim], steps, repeats, warmup)[0]
+
+
+def warm_up(sim, steps):
+    """Compile what a timed run will call: ``steps`` steps (long enough for lists that grow,
+    and recompile, to reach their size), then one re-sort of the grains, whose kernels compile
+    on its first call (~1 s, which would otherwise fall in the run that crosses the first
+    ``sort_every`` boundary and look like a stall)."""
+    sim.step(steps)
+    if sim._resort_every:
+        sim._sort()
 
 
 def interleaved_rates(sims, steps, repeats, warmup=20):
     """(median, rates) of particle-steps/s per simulation, timed in turn in each of ``repeats``
     rounds, so that the machine's drift falls on all of them alike (compilation excluded:
-    ``warmup`` steps first, long enough for lists that grow, and recompile, to reach their size)."""
+    :func:`warm_up` with ``warmup`` steps first; none if 0)."""
     for sim in sims:
-        sim.step(warmup)                          # compile and warm up
+        if warmup:
+            warm_up(sim, warmup)
     rates = [[] for _ in sims]
     for _ in range(repeats):
         for sim, r in zip(sims, rates):

@@ -117,13 +117,14 @@ def alternate(lammps, sim, steps, repeats):
         if sim.rebuilds > 1:
             break
         sim.step(20)
+    dense_bed.warm_up(sim, 20)    # and the first re-sort
     for _ in range(repeats):
         for ranks in (1, 2):
             text = lammps(ranks)
             rates[f"lammps {ranks} rank{'s' if ranks > 1 else ''}"].append(lammps_rate(text))
             if ranks == 2:
                 balance.append(rank_balance(text))
-        rate, _ = dense_bed.particle_steps_per_second(sim, steps, 1)
+        rate, _ = dense_bed.particle_steps_per_second(sim, steps, 1, warmup=0)
         rates.setdefault(taichi_label(sim), []).append(rate)
     return rates, balance
 

@@ -68,7 +68,7 @@ def run(args):
     print("|---|---|---|---|---|---|---|---|")
     measured = []
     for name, sim in _scenes(mat, args.n):
-        sim.step(200)
+        dense_bed.warm_up(sim, 200)
 
         @ti.kernel
         def loads(s: ti.template(), pool: ti.template(), meshes: ti.template()):
