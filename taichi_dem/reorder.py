@@ -106,12 +106,13 @@ class GrainOrder:
         self.ids = cell_order(arrays[0], self.cell_size, self.periodic)
         return tuple(a[self.ids] for a in arrays)
 
-    def renew(self, state, walls, contacts):
+    def renew(self, state, walls, contacts, always: bool = False):
         """Put the grains back in cell order: the grain fields of ``state``, the per-grain
         wall histories of ``walls`` and the pair lists of ``contacts`` (rebuilt, with their
-        histories carried)."""
+        histories carried). Grains already in order only rebuild the lists, unless
+        ``always`` (the benchmarks' warm-up, which compiles every kernel a renewal uses)."""
         perm = cell_order(state.position.to_numpy()[:state.n], self.cell_size, self.periodic)
-        if np.array_equal(perm, np.arange(state.n)):
+        if not always and np.array_equal(perm, np.arange(state.n)):
             contacts.rebuild()
             return
         for name in state.FIELDS:

@@ -246,9 +246,10 @@ class Simulation:
         self._write_wall_motion()
         self.contacts.restore(count_, partner, history, mesh_lists)
 
-    def _sort(self):
-        """Put the grains back in cell order now (``step`` does it every ``sort_every`` steps)."""
-        self._order.renew(self.state, self._wall_set, self.contacts)
+    def _sort(self, always: bool = False):
+        """Put the grains back in cell order now (``step`` does it every ``sort_every`` steps);
+        ``always``: renumber them even when they are in order (compiles all a re-sort uses)."""
+        self._order.renew(self.state, self._wall_set, self.contacts, always)
 
     @property
     def _ids(self) -> np.ndarray:

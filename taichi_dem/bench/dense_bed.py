@@ -124,7 +124,7 @@ def warm_up(sim, steps):
     ``sort_every`` boundary and look like a stall)."""
     sim.step(steps)
     if sim._resort_every:
-        sim._sort()
+        sim._sort(always=True)
 
 
 def interleaved_rates(sims, steps, repeats, warmup=20):
@@ -187,9 +187,13 @@ def run(args):
             sims = [make_sim(pos, material, fx, skin=skin, precision=args.precision, extra_walls=extra)
                     for _, fx, material, extra in runs]
             names = [r[0] for r in runs]
-            results = interleaved_rates(sims, steps, args.repeats)
-            for name, sim, (rate, _), ratio in zip(names, sims, results, ratio_column(names, results, SAME_AS)):
-                rebuilds = 1000 * (sim.rebuilds - 1) / max(sim.steps, 1)
+            for sim in sims:
+                warm_up(sim, 20)
+            start = [(sim.rebuilds, sim.steps) for sim in sims]
+            results = interleaved_rates(sims, steps, args.repeats, warmup=0)
+            for name, sim, (r0, s0), (rate, _), ratio in zip(names, sims, start, results,
+                                                           ratio_column(names, results, SAME_AS)):
+                rebuilds = 1000 * (sim.rebuilds - r0) / max(sim.steps - s0, 1)
                 z = 2 * sim.touching_pairs() / n
                 skin_r = (sim.skin / mat.radius)
                 mib = sim.pool.bytes_per_grain() * n / 2**20

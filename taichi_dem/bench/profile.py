@@ -118,9 +118,9 @@ def _print_roofline(measured):
         bound = n * max(flops / (ceil["flop/s"] * share), nbytes / ceil["cache B/s"]) * 1e6
         f_loads = n * (touching * (roofline.FLOPS_LISTED + roofline.FLOPS_TOUCHING)
                        + (listed - touching) * roofline.FLOPS_LISTED + 9)
-        f_update = n * (touching * roofline.FLOPS_GATHER + roofline.FLOPS_GRAIN - 9)
+        f_update = n * (listed * roofline.FLOPS_GATHER + roofline.FLOPS_GRAIN - 9)
         b_loads = n * (listed * roofline.BYTES_LISTED + touching * roofline.BYTES_TOUCHING + 0.5 * roofline.BYTES_GRAIN)
-        b_update = n * (touching * roofline.BYTES_GATHER + 0.5 * roofline.BYTES_GRAIN)
+        b_update = n * (listed * roofline.BYTES_GATHER + 0.5 * roofline.BYTES_GRAIN)
         # the phase kernels run as Taichi loops on every thread
         bound_loads = max(f_loads / ceil["flop/s"], b_loads / ceil["cache B/s"]) * 1e6
         bound_update = max(f_update / ceil["flop/s"], b_update / ceil["cache B/s"]) * 1e6

@@ -18,8 +18,9 @@ sds) in f64, one sqrt or division counted as one operation:
   tangential 81, rolling 63, sums 18); reads the partner's velocity and spin
   and both histories, writes both histories, the pair's force and partner
   torque and its touching flag: ~196 B beyond the listed pair's;
-* the partner's side of a touching pair in the gather: 6 flops, 52 B (slot
-  index, force, torque);
+* the partner's side of a listed pair in the gather (each is read, touching or
+  not: a select, not a branch): 6 flops, 56 B (slot index, touching flag, force,
+  torque);
 * the grain itself: walls (a plane: 9 flops), update, flags: ~90 flops; reads
   and writes its state, loads and build position: ~340 B.
 
@@ -33,16 +34,15 @@ import taichi as ti
 
 FLOPS_LISTED, BYTES_LISTED = 18, 32
 FLOPS_TOUCHING, BYTES_TOUCHING = 213, 196
-FLOPS_GATHER, BYTES_GATHER = 6, 52
+FLOPS_GATHER, BYTES_GATHER = 6, 56
 FLOPS_GRAIN, BYTES_GRAIN = 90, 340
 _CHAINS = 8
 
 
 def work_per_particle_step(listed_per_grain: float, touching_per_grain: float) -> tuple:
     """(flops, bytes) of one particle-step, for pairs per grain counted once per pair."""
-    flops = (listed_per_grain - touching_per_grain) * FLOPS_LISTED + touching_per_grain * (
-        FLOPS_LISTED + FLOPS_TOUCHING + FLOPS_GATHER) + FLOPS_GRAIN
-    nbytes = listed_per_grain * BYTES_LISTED + touching_per_grain * (BYTES_TOUCHING + BYTES_GATHER) + BYTES_GRAIN
+    flops = listed_per_grain * (FLOPS_LISTED + FLOPS_GATHER) + touching_per_grain * FLOPS_TOUCHING + FLOPS_GRAIN
+    nbytes = listed_per_grain * (BYTES_LISTED + BYTES_GATHER) + touching_per_grain * BYTES_TOUCHING + BYTES_GRAIN
     return flops, nbytes
 
 
