@@ -42,16 +42,17 @@ def tangential_force(xi_t, v_t, n, f_n_abs, k_t, gamma_t, mu, dt):
     The history is first rotated into the current contact plane, then
     integrated (``xi_t += v_t dt``). While sliding (``|F_t*| > mu |F_n|``) the
     force is capped and the spring reset to ``-(F_t + gamma_t v_t) / k_t``.
-    A zero trial force gives a zero force (no division by zero).
+    A zero trial force is never capped, so a zero force stays zero (the division by its length
+    is computed but not used). Selects, not branches: in a flowing scene whether a contact
+    slides changes from pair to pair, in no order a CPU can predict.
     """
     xi = rotate_into_plane(xi_t, n) + v_t * dt
     f_t = -k_t * xi - gamma_t * v_t
     trial_sq = f_t.norm_sqr()
     cap = mu * f_n_abs
-    if trial_sq > cap * cap:
-        f_t = f_t * (cap / ti.sqrt(trial_sq))
-        if k_t > 0:
-            xi = -(f_t + gamma_t * v_t) / k_t
+    sliding = trial_sq > cap * cap
+    f_t = ti.select(sliding, f_t * (cap / ti.sqrt(trial_sq)), f_t)
+    xi = ti.select(sliding and k_t > 0, -(f_t + gamma_t * v_t) / k_t, xi)
     return f_t, xi
 
 
