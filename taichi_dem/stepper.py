@@ -4,8 +4,8 @@
 (``stepping.advance_workers``), each running steps until a non-finite state is
 flagged or a step asks for a rebuild that the launch cannot do (a team of two or
 more workers rebuilds in the launch unless the lists outgrow the pool; one worker
-leaves every rebuild to the host); on a GPU, queues of step and rebuild launches with one read-back
-(``advance_queued``). Between launches it counts the steps and rebuilds done,
+leaves every rebuild to the host); on a GPU, queues of step and rebuild launches
+with one read-back (``advance_queued``). Between launches it counts the steps and rebuilds done,
 writes the turning walls' motion for the next launch, re-sorts the grains every
 ``sort_every`` steps, grows the neighbour lists, and stops the run with
 :class:`NonFiniteStateError` naming the first bad grain.
