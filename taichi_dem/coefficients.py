@@ -12,6 +12,7 @@ row also carries dt [s], (skin/2)^2 [m^2] and gravity [m/s^2] (only row 0's are 
 import numpy as np
 import taichi as ti
 
+from . import field_io
 from .fields import FieldGroup
 
 #: The members every row has, whatever the laws.
@@ -64,7 +65,7 @@ class CoefficientTable:
         values |= {"dt": [dt] * rows, "half_skin_sq": [(0.5 * skin) ** 2] * rows}
         values = {k: np.array(v, dtype=dtype) for k, v in values.items()}
         values["gravity"] = np.tile(np.array(gravity or (0.0, 0.0, 0.0), dtype=dtype), (rows, 1))
-        self.field.from_numpy(values)
+        field_io.write([(self.field, values)])
 
     def destroy(self):
         if self._group is not None:

@@ -22,6 +22,7 @@ costs about one rebuild.
 """
 import numpy as np
 
+from . import field_io
 from .laws import registry
 
 # how each pair history changes when the pair's two grains swap roles (i <-> j), as each
@@ -115,13 +116,10 @@ class GrainOrder:
         if not always and np.array_equal(perm, np.arange(state.n)):
             contacts.rebuild()
             return
-        for name in state.FIELDS:
-            field = getattr(state, name)
-            field.from_numpy(field.to_numpy()[perm])
-        for name in SWAP_SIGN:          # the history names: xi_t, theta_r, theta_tw
-            field = getattr(walls, name)
-            if field is not None:
-                field.from_numpy(field.to_numpy()[perm])
+        # the grain fields, and the per-grain wall histories (xi_t, theta_r, theta_tw)
+        fields = [getattr(state, name) for name in state.FIELDS]
+        fields += [getattr(walls, name) for name in SWAP_SIGN if getattr(walls, name) is not None]
+        field_io.write((field, values[perm]) for field, values in zip(fields, field_io.read(fields)))
         self.ids = self.ids[perm]
         contacts.renumbered(perm)
 

@@ -16,6 +16,7 @@ import dataclasses
 
 import numpy as np
 
+from . import field_io
 from .contacts.pool import ContactPool
 from .material import Effects, Material
 from .state import ParticleState
@@ -37,14 +38,13 @@ def state_dict(sim) -> dict:
         "drum_turn": {str(k): list(v) for k, v in sim.drums.turns.items()},
         "steps": sim.steps, "rebuilds": sim.rebuilds, "sort_every": sim.sort_every,
     }
-    arrays = {f"state_{name}": getattr(sim.state, name).to_numpy() for name in ParticleState.FIELDS}
+    arrays = {f"state_{name}": values for name, values in sim.state.read(ParticleState.FIELDS).items()}
     arrays["state_ids"] = sim._ids
     count, partner, history = sim.contacts.lists()
     arrays["pool_count"], arrays["pool_partner"] = count, partner
     arrays |= {f"pool_{name}": values for name, values in history.items()}
-    for name in ContactPool.HISTORIES:
-        if getattr(sim._wall_set, name) is not None:
-            arrays[f"wall_{name}"] = getattr(sim._wall_set, name).to_numpy()
+    walls = [name for name in ContactPool.HISTORIES if getattr(sim._wall_set, name) is not None]
+    arrays |= {f"wall_{name}": v for name, v in zip(walls, field_io.read(getattr(sim._wall_set, h) for h in walls))}
     for w, (count, feature, history) in enumerate(sim.contacts.mesh_list_arrays()):
         arrays[f"mesh{w}_count"] = count
         arrays[f"mesh{w}_feature"] = feature
@@ -76,8 +76,7 @@ def from_state_dict(state: dict):
     sim._pool_slots = cfg.get("slots")     # the pool as it was (older checkpoints: capacity x N)
     sim.build()
     sim._ids = data["state_ids"] if "state_ids" in data else np.arange(len(fields["radius"]))
-    for name in ParticleState.FIELDS:
-        getattr(sim.state, name).from_numpy(fields[name])
+    sim.state.write(fields)
     sim.periodic.load()          # on Vulkan the host writes above have overwritten the tree's
     sim._reset_flags()           # other fields: write the box and the flags again
     # the step count and the turns first: the mesh lists are rebuilt where the meshes are now

@@ -11,7 +11,7 @@ import weakref
 import numpy as np
 import taichi as ti
 
-from . import assembly, backend, resume, stepper, timestep
+from . import assembly, backend, field_io, resume, stepper, timestep
 from ._validate import choice, count, finite_vector, points, radii, real
 from .assembly import PRECISIONS
 from .contacts.neighbours import count_touching
@@ -241,8 +241,7 @@ class Simulation:
         current positions carrying their history (``history`` / ``wall_history``: arrays by
         name, ``xi_t``, ``theta_r``, ``theta_tw``; ``mesh_lists``: per mesh wall,
         ``(count, feature, history)``)."""
-        for name, values in wall_history.items():
-            getattr(self._wall_set, name).from_numpy(values)
+        field_io.write((getattr(self._wall_set, name), values) for name, values in wall_history.items())
         self._write_wall_motion()
         self.contacts.restore(count_, partner, history, mesh_lists)
 

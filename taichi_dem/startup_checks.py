@@ -10,6 +10,8 @@ import warnings
 
 import numpy as np
 
+from . import field_io
+
 
 def check_inside_walls(walls, position, radius, tolerance=0.01):
     """Raise ``ValueError`` if a grain starts outside a wall (behind a plane, out of a drum,
@@ -30,10 +32,9 @@ def warn_initial_overlaps(pool, snap, periodic, threshold=0.01, ids=None):
     ``snap``: the state in the fields' coordinates and order; ``periodic``: the Periodic
     object; ``ids``: the grains' indices as added, per field index (names them in the warning).
     """
-    count = pool.count.to_numpy()
+    count, partner = field_io.read([pool.count, pool.partner])
     if not count.any():
         return
-    partner = pool.partner.to_numpy()
     i, k = np.nonzero(np.arange(partner.shape[1])[None, :] < count[:, None])
     j = partner[i, k]
     d = snap["position"][i] - snap["position"][j]

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import field_io
 from .fields import FieldGroup
 
 
@@ -41,23 +42,21 @@ class ParticleState:
         mass = 4.0 / 3.0 * math.pi * density * radius**3
         inertia = 0.4 * mass * radius**2
         dtype = np.float32 if self.real == ti.f32 else np.float64
-        self.position.from_numpy(position.astype(dtype))
-        self.velocity.from_numpy(velocity.astype(dtype))
-        self.angular_velocity.from_numpy(angular_velocity.astype(dtype))
-        self.angle.from_numpy(angle.astype(dtype))
-        self.radius.from_numpy(radius.astype(dtype))
-        self.inv_mass.from_numpy((1.0 / mass).astype(dtype))
-        self.inv_inertia.from_numpy((1.0 / inertia).astype(dtype))
+        field_io.write([(self.position, position.astype(dtype)), (self.velocity, velocity.astype(dtype)),
+                        (self.angular_velocity, angular_velocity.astype(dtype)), (self.angle, angle.astype(dtype)),
+                        (self.radius, radius.astype(dtype)), (self.inv_mass, (1.0 / mass).astype(dtype)),
+                        (self.inv_inertia, (1.0 / inertia).astype(dtype))])
 
     def to_numpy(self) -> dict:
         """Float64 copies of the state arrays, keyed as in ``Simulation.snapshot``."""
-        out = {
-            "position": self.position.to_numpy(),
-            "velocity": self.velocity.to_numpy(),
-            "angular_velocity": self.angular_velocity.to_numpy(),
-            "angle": self.angle.to_numpy(),
-            "radius": self.radius.to_numpy(),
-            "force": self.force.to_numpy(),
-            "torque": self.torque.to_numpy(),
-        }
-        return {k: v[: self.n].astype(np.float64) for k, v in out.items()}
+        names = ("position", "velocity", "angular_velocity", "angle", "radius", "force", "torque")
+        arrays = field_io.read(getattr(self, name) for name in names)
+        return {k: v[: self.n].astype(np.float64) for k, v in zip(names, arrays)}
+
+    def read(self, names) -> dict:
+        """Copies of the fields ``names``, in their own element type."""
+        return dict(zip(names, field_io.read(getattr(self, name) for name in names)))
+
+    def write(self, values: dict):
+        """Each field named in ``values`` from its array."""
+        field_io.write((getattr(self, name), array) for name, array in values.items())

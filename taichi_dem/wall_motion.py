@@ -12,6 +12,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from . import field_io
 from .fields import FieldGroup
 
 # pi/2 in two parts (Cody-Waite): k * PIO2_HI is exact for |k| < 2^20
@@ -82,11 +83,12 @@ class Turning:
         """Write the motion: centres relative to ``origin``, speeds [rad/s], and per wall
         the (angle [rad], step) of its last speed change, the next launch starting at ``step``."""
         if self.n:
-            self.center.from_numpy((np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype))
-            self.axis.from_numpy(np.array([w.axis for w in self.walls], dtype=self._dtype))
-            self.omega.from_numpy(np.array(speeds, dtype=self._dtype))
-            self.turn_angle.from_numpy(np.array([a for a, _ in turns], dtype=self._dtype))
-            self.since_turn.from_numpy(np.array([step - since for _, since in turns], dtype=np.int32))
+            field_io.write([
+                (self.center, (np.array([w.center for w in self.walls]) - np.asarray(origin)).astype(self._dtype)),
+                (self.axis, np.array([w.axis for w in self.walls], dtype=self._dtype)),
+                (self.omega, np.array(speeds, dtype=self._dtype)),
+                (self.turn_angle, np.array([a for a, _ in turns], dtype=self._dtype)),
+                (self.since_turn, np.array([step - since for _, since in turns], dtype=np.int32))])
 
     def destroy(self):
         for group in self._groups:

@@ -12,6 +12,7 @@ import numpy as np
 import taichi as ti
 
 from ._validate import finite_vector, positive, real, unit_vector
+from . import field_io
 from .fields import FieldGroup
 from .material import CONTACT_COEFFICIENTS, Material
 from .mesh_wall import MeshWall, cylinder_bounds
@@ -255,22 +256,24 @@ class WallSet:
         numpy."""
         o = np.array(origin, dtype=np.float64)
         dtype = self._dtype
+        values = []
         if self.planes:
-            self.plane.from_numpy({"point": (np.array([w.point for w in self.planes]) - o).astype(dtype),
-                                   "normal": np.array([w.normal for w in self.planes], dtype=dtype)})
+            values.append((self.plane, {"point": (np.array([w.point for w in self.planes]) - o).astype(dtype),
+                                        "normal": np.array([w.normal for w in self.planes], dtype=dtype)}))
         if self.drums:
-            self.drum.from_numpy({
+            values.append((self.drum, {
                 "center": (np.array([d.center for d in self.drums]) - o).astype(dtype),
                 "axis": np.array([d.axis for d in self.drums], dtype=dtype),
                 "radius": np.array([d.radius for d in self.drums], dtype=dtype),
                 "half_length": np.array([0.5 * d.length for d in self.drums], dtype=dtype),
-                "omega": np.array([d.angular_velocity for d in self.drums], dtype=dtype)})
+                "omega": np.array([d.angular_velocity for d in self.drums], dtype=dtype)}))
+        field_io.write(values)
 
     def set_omega(self, k: int, omega: float):
         """Angular velocity [rad/s] of drum k."""
-        values = self.drum.to_numpy()
+        (values,) = field_io.read([self.drum])
         values["omega"][k] = omega
-        self.drum.from_numpy(values)
+        field_io.write([(self.drum, values)])
 
 
 @ti.func

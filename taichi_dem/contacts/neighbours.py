@@ -10,6 +10,7 @@ their history. ``lists`` / ``renumbered`` read the lists back and renumber them.
 import numpy as np
 import taichi as ti
 
+from .. import field_io
 from .grid import HashGrid
 from .mesh_list import MeshContactList, build_mesh_list
 from .pool import ContactPool
@@ -118,8 +119,9 @@ class NeighbourList:
         """``(count, partner, history)`` of the pool, as dense numpy arrays ((N,), (N, K),
         name -> (N, K, ...))."""
         pool = self.pool
-        history = {h: pool.dense(h) for h in ContactPool.HISTORIES if getattr(pool, h) is not None}
-        return pool.count.to_numpy(), pool.partner.to_numpy(), history
+        names = [h for h in ContactPool.HISTORIES if getattr(pool, h) is not None]
+        count, partner, history = pool.dense_lists(names)
+        return count, partner, history
 
     def mesh_list_arrays(self) -> list:
         """Per mesh wall, ``(count, feature, history)`` of its contact list, as numpy arrays."""
@@ -135,9 +137,9 @@ class NeighbourList:
 
 
 def _read(holder, name: str) -> tuple:
-    history = {h: getattr(holder, h).to_numpy() for h in ContactPool.HISTORIES
-               if getattr(holder, h) is not None}
-    return holder.count.to_numpy(), getattr(holder, name).to_numpy(), history
+    names = [h for h in ContactPool.HISTORIES if getattr(holder, h) is not None]
+    count, slots, *values = field_io.read([holder.count, getattr(holder, name)] + [getattr(holder, h) for h in names])
+    return count, slots, dict(zip(names, values))
 
 
 def _put_old(holder, count, slots, history, name: str):
@@ -151,10 +153,8 @@ def _put_old(holder, count, slots, history, name: str):
         out = np.zeros((a.shape[0], holder.capacity) + a.shape[2:], dtype=a.dtype)
         out[:, :k] = a
         return out
-    holder.old_count.from_numpy(count)
-    getattr(holder, name).from_numpy(padded(slots))
-    for h, values in history.items():
-        getattr(holder, f"old_{h}").from_numpy(padded(values))
+    field_io.write([(holder.old_count, count), (getattr(holder, name), padded(slots))]
+                   + [(getattr(holder, f"old_{h}"), padded(values)) for h, values in history.items()])
 
 
 @ti.kernel

@@ -38,6 +38,7 @@ import math
 import numpy as np
 import taichi as ti
 
+from .. import field_io
 from ..fields import FieldGroup
 from ..laws import registry
 from .scan import exclusive_scan, n_blocks
@@ -127,18 +128,28 @@ class ContactPool:
     def dense(self, name: str) -> np.ndarray:
         """Slot field ``name`` (``touching``, ``xi_t``, ...) as an ``(N, capacity, ...)`` array,
         zero past each grain's count."""
-        listed, index = self._dense_index(self.count.to_numpy(), self.start.to_numpy())
-        values = getattr(self, name).to_numpy()[index]
-        values[~listed] = 0
-        return values
+        return self.dense_lists([name])[2][name]
+
+    def dense_lists(self, names) -> tuple:
+        """``(count, partner, values)``: the lists, and each slot field of ``names`` as a dense
+        ``(N, capacity, ...)`` array (zero past each grain's count), read in one go."""
+        names = list(names)
+        count, start, partner, *flat = field_io.read(
+            [self.count, self.start, self.partner] + [getattr(self, name) for name in names])
+        listed, index = self._dense_index(count, start)
+        values = {}
+        for name, slots in zip(names, flat):
+            values[name] = slots[index]
+            values[name][~listed] = 0
+        return count, partner, values
 
     def set_dense(self, name: str, values: np.ndarray):
         """Write slot field ``name`` from an ``(N, capacity, ...)`` array (the current lists)."""
-        listed, index = self._dense_index(self.count.to_numpy(), self.start.to_numpy())
         field = getattr(self, name)
-        flat = field.to_numpy()
+        count, start, flat = field_io.read([self.count, self.start, field])
+        listed, index = self._dense_index(count, start)
         flat[index[listed]] = np.asarray(values)[listed]
-        field.from_numpy(flat)
+        field_io.write([(field, flat)])
 
     def put_old(self, count: np.ndarray, partner: np.ndarray, history: dict):
         """Dense saved lists (``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...))
@@ -152,14 +163,13 @@ class ContactPool:
         index = (start[:, None] + np.arange(k)[None, :])[listed]
         rows = np.zeros((self.n, self.capacity), dtype=np.int32)
         rows[:, :k] = partner
-        self.old_count.from_numpy(count)
-        self.old_start.from_numpy(start)
-        self.old_partner.from_numpy(rows)
+        pairs = [(self.old_count, count), (self.old_start, start), (self.old_partner, rows)]
         for h, values in history.items():
             field = getattr(self, f"old_{h}")
             flat = np.zeros(field.shape + ((3,) if values.ndim == 3 else ()), dtype=values.dtype)
             flat[index] = values[listed]
-            field.from_numpy(flat)
+            pairs.append((field, flat))
+        field_io.write(pairs)
 
     # --- device ----------------------------------------------------------------------------
 

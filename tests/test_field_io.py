@@ -1,0 +1,69 @@
+"""Host copies of many fields at once (taichi_dem.field_io): exact, in each field's own type."""
+import numpy as np
+import pytest
+import taichi as ti
+
+from taichi_dem import field_io
+from taichi_dem.fields import FieldGroup
+
+
+@pytest.fixture
+def fields():
+    group = FieldGroup()
+    made = {
+        "f64": group.scalar(ti.f64, (7,)),
+        "f32 vectors": group.vector(ti.f32, (7,)),
+        "i32 rows": group.scalar(ti.i32, (3, 5)),
+        "f64 vector rows": group.vector(ti.f64, (3, 5)),
+        "0-d": group.scalar(ti.i32),
+        "struct": group.struct({"point": ti.types.vector(3, ti.f64), "radius": ti.f32}, (2,)),
+    }
+    group.finalize()
+    # Taichi lays out new vector fields at the next kernel compile: compile one before a test
+    # can fail without one, or the destroyed tree would be laid out later
+    field_io.read([made["f32 vectors"]])
+    yield made
+    group.destroy()
+
+
+def _values(rng):
+    return {
+        "f64": rng.normal(size=7),
+        "f32 vectors": rng.normal(size=(7, 3)),
+        "i32 rows": rng.integers(-2**31, 2**31 - 1, (3, 5)),
+        "f64 vector rows": rng.normal(size=(3, 5, 3)) * 1e-300,
+        "struct": {"point": rng.normal(size=(2, 3)), "radius": rng.normal(size=2)},
+    }
+
+
+def test_write_then_read_gives_every_value_back_to_the_bit_in_the_fields_type(fields):
+    values = _values(np.random.default_rng(3))
+    field_io.write((fields[k], v) for k, v in values.items())
+    back = dict(zip(values, field_io.read(fields[k] for k in values)))
+    # what Taichi's own per-field copies hold: numpy's cast to the field's type
+    assert np.array_equal(fields["f64"].to_numpy(), values["f64"])
+    assert np.array_equal(fields["f32 vectors"].to_numpy(), values["f32 vectors"].astype(np.float32))
+    assert np.array_equal(fields["i32 rows"].to_numpy(), values["i32 rows"])
+    assert np.array_equal(fields["f64 vector rows"].to_numpy(), values["f64 vector rows"])
+    assert np.array_equal(fields["struct"].to_numpy()["radius"], values["struct"]["radius"].astype(np.float32))
+    # and the batched read returns the same, typed as the fields
+    for name in ("f64", "f32 vectors", "i32 rows", "f64 vector rows"):
+        expected = fields[name].to_numpy()
+        assert back[name].dtype == expected.dtype and np.array_equal(back[name], expected)
+    assert np.array_equal(back["struct"]["point"], values["struct"]["point"])
+
+
+def test_a_second_write_replaces_only_the_fields_it_names(fields):
+    rng = np.random.default_rng(4)
+    first = _values(rng)
+    field_io.write((fields[k], v) for k, v in first.items())
+    field_io.write([(fields["f64"], np.arange(7.0))])
+    assert np.array_equal(fields["f64"].to_numpy(), np.arange(7.0))
+    assert np.array_equal(fields["i32 rows"].to_numpy(), first["i32 rows"])
+
+
+def test_values_of_the_wrong_shape_and_0d_fields_are_refused(fields):
+    with pytest.raises(ValueError, match=r"shape \(7, 3\).*\(7,\)"):
+        field_io.write([(fields["f32 vectors"], np.zeros(7))])
+    with pytest.raises(TypeError, match="0-d"):
+        field_io.read([fields["0-d"]])
