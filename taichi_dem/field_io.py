@@ -64,22 +64,35 @@ def _width(field) -> int:
     return 1
 
 
+MAX_FLAT = 2**31 - 1      # elements of one flat array: Taichi indexes arrays with i32
+
+
 def _layouts(leaves):
-    """Per element type: the kernel's layout (per shape, its fields with their offset in the
-    flat array and their width), each field's ``(offset, width, shape)``, and the flat size."""
-    by_type = {}
+    """The flat arrays a copy of ``leaves`` needs: per array, its element type, the kernel's
+    layout (per shape, its fields with their offset in the array and their width) and its
+    size; and per field (by id), ``(array number, offset, width, shape)``. A field type's
+    fields share one array while they fit in :data:`MAX_FLAT` elements."""
+    flats, where, open_flat = [], {}, {}
     for leaf in leaves:
         field = leaf[0]
-        dtype = np.dtype(to_numpy_type(field.dtype))
-        shapes, where, size = by_type.setdefault(dtype, ({}, {}, [0]))
         if id(field) in where:
             continue
+        dtype = np.dtype(to_numpy_type(field.dtype))
         width, shape = _width(field), tuple(field.shape)
-        shapes.setdefault(shape, []).append((field, size[0], width))
-        where[id(field)] = (size[0], width, shape)
-        size[0] += int(np.prod(shape, dtype=np.int64)) * width
-    return {dtype: (tuple((shape, tuple(members)) for shape, members in shapes.items()), where, size[0])
-            for dtype, (shapes, where, size) in by_type.items()}
+        cells = int(np.prod(shape, dtype=np.int64)) * width
+        if cells > MAX_FLAT:
+            raise ValueError(f"a field of {cells} elements is more than one copy can index ({MAX_FLAT})")
+        k = open_flat.get(dtype)
+        if k is None or flats[k][2] + cells > MAX_FLAT:
+            k = open_flat[dtype] = len(flats)
+            flats.append((dtype, {}, 0))
+        _, shapes, size = flats[k]
+        shapes.setdefault(shape, []).append((field, size, width))
+        where[id(field)] = (k, size, width, shape)
+        flats[k] = (dtype, shapes, size + cells)
+    layouts = [(dtype, tuple((shape, tuple(members)) for shape, members in shapes.items()), size)
+               for dtype, shapes, size in flats]
+    return layouts, where
 
 
 def write(pairs):
@@ -94,30 +107,34 @@ def write(pairs):
             if array.shape != expected:
                 raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
             leaves.append((leaf, array))
-    for dtype, (layout, where, size) in _layouts(leaves).items():
-        flat = np.zeros(size, dtype)
-        for leaf, array in leaves:
-            if id(leaf) in where:
-                offset, _, _ = where[id(leaf)]
-                flat[offset:offset + array.size] = array.reshape(-1)
+    layouts, where = _layouts(leaves)
+    flats = [np.zeros(size, dtype) for dtype, _, size in layouts]
+    for leaf, array in leaves:
+        k, offset, _, _ = where[id(leaf)]
+        flats[k][offset:offset + array.size] = array.reshape(-1)
+    for (_, layout, _), flat in zip(layouts, flats):
         _copy(layout, flat, True)
 
 
 def read(fields) -> list:
-    """Numpy copies of ``fields`` (a struct field's: a dict by member name), in order."""
+    """Numpy copies of ``fields`` (a struct field's: a dict by member name), in order; each
+    its own array."""
     fields = list(fields)
     leaves = [(leaf, i, key) for i, field in enumerate(fields) for leaf, key in _members(field)]
-    flats = {}
-    for dtype, (layout, where, size) in _layouts(leaves).items():
-        flat = np.zeros(size, dtype)
-        _copy(layout, flat, False)
-        flats[dtype] = (where, flat)
+    layouts, where = _layouts(leaves)
+    flats = []
+    for dtype, layout, size in layouts:
+        flats.append(np.zeros(size, dtype))
+        _copy(layout, flats[-1], False)
     out = [{} if isinstance(f, StructField) else None for f in fields]
+    given = set()
     for leaf, i, key in leaves:
-        where, flat = flats[np.dtype(to_numpy_type(leaf.dtype))]
-        offset, width, shape = where[id(leaf)]
+        k, offset, width, shape = where[id(leaf)]
         count = int(np.prod(shape, dtype=np.int64)) * width
-        array = flat[offset:offset + count].reshape(shape + ((width,) if width > 1 else ()))
+        array = flats[k][offset:offset + count].reshape(shape + ((width,) if width > 1 else ()))
+        if id(leaf) in given:
+            array = array.copy()          # a field asked for twice: two arrays
+        given.add(id(leaf))
         if key is None:
             out[i] = array
         else:

@@ -67,3 +67,23 @@ def test_values_of_the_wrong_shape_and_0d_fields_are_refused(fields):
         field_io.write([(fields["f32 vectors"], np.zeros(7))])
     with pytest.raises(TypeError, match="0-d"):
         field_io.read([fields["0-d"]])
+
+
+def test_a_field_read_twice_gives_two_arrays(fields):
+    field_io.write([(fields["f64"], np.arange(7.0))])
+    first, second = field_io.read([fields["f64"], fields["f64"]])
+    first[0] = 99.0
+    assert second[0] == 0.0
+
+
+def test_fields_that_overfill_one_flat_array_go_to_a_second(fields, monkeypatch):
+    monkeypatch.setattr(field_io, "MAX_FLAT", 50)        # 7 + 45 f64 values need two arrays
+    pair = [fields["f64"], fields["f64 vector rows"]]
+    assert len(field_io._layouts([(f,) for f in pair])[0]) == 2
+    rows = np.arange(45.0).reshape(3, 5, 3)
+    field_io.write([(pair[0], np.arange(7.0)), (pair[1], rows)])
+    f64, back = field_io.read(pair)
+    assert np.array_equal(f64, np.arange(7.0)) and np.array_equal(back, rows)
+    monkeypatch.setattr(field_io, "MAX_FLAT", 40)        # one field past what an array indexes
+    with pytest.raises(ValueError, match="45 elements"):
+        field_io.read([pair[1]])
