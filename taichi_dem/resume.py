@@ -44,7 +44,8 @@ def state_dict(sim) -> dict:
     arrays["pool_count"], arrays["pool_partner"] = count, partner
     arrays |= {f"pool_{name}": values for name, values in history.items()}
     walls = [name for name in ContactPool.HISTORIES if getattr(sim._wall_set, name) is not None]
-    arrays |= {f"wall_{name}": v for name, v in zip(walls, field_io.read(getattr(sim._wall_set, h) for h in walls))}
+    wall_fields = [getattr(sim._wall_set, name) for name in walls]
+    arrays |= {f"wall_{name}": v for name, v in zip(walls, field_io.read(wall_fields))}
     for w, (count, feature, history) in enumerate(sim.contacts.mesh_list_arrays()):
         arrays[f"mesh{w}_count"] = count
         arrays[f"mesh{w}_feature"] = feature

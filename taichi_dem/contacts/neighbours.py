@@ -120,8 +120,7 @@ class NeighbourList:
         name -> (N, K, ...))."""
         pool = self.pool
         names = [h for h in ContactPool.HISTORIES if getattr(pool, h) is not None]
-        count, partner, history = pool.dense_lists(names)
-        return count, partner, history
+        return pool.dense_lists(names)
 
     def mesh_list_arrays(self) -> list:
         """Per mesh wall, ``(count, feature, history)`` of its contact list, as numpy arrays."""
@@ -138,7 +137,8 @@ class NeighbourList:
 
 def _read(holder, name: str) -> tuple:
     names = [h for h in ContactPool.HISTORIES if getattr(holder, h) is not None]
-    count, slots, *values = field_io.read([holder.count, getattr(holder, name)] + [getattr(holder, h) for h in names])
+    fields = [holder.count, getattr(holder, name)] + [getattr(holder, h) for h in names]
+    count, slots, *values = field_io.read(fields)
     return count, slots, dict(zip(names, values))
 
 
