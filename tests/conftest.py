@@ -1,23 +1,44 @@
-"""Test set-up: Taichi on the CPU, once per session, with kernel bounds checks off.
+"""Test set-up: Taichi on the CPU, once per test process, with kernel bounds checks off.
 
-``TAICHI_DEM_ARCH=gpu pytest`` runs the same tests on a GPU.
+``TAICHI_DEM_ARCH=gpu pytest`` runs the same tests on a GPU. The tests run in one process per
+core (pytest-xdist, ``-n auto`` in pyproject.toml; ``-n 0`` runs them in this process): most of
+a test's time is compiling its simulation's kernels, which uses one core.
 """
+import os
+
 import pytest
 
 import taichi_dem as td
 from taichi_dem import backend
 
 
+# kernels of the whole suite: past Taichi's default cap of 100 MB, each run would compile again
+# what the last one dropped from its cache
+KERNEL_CACHE_BYTES = 1 << 30
+
+
 def pytest_configure(config):
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker:
+        # a kernel cache of its own per test process: Taichi waits at most 0.2 s for the lock of
+        # a shared one, so processes that start or end together would run without it
+        os.environ.setdefault("TI_OFFLINE_CACHE_FILE_PATH", os.path.join(
+            os.path.expanduser("~"), ".cache", "taichi", f"ticache-tests-{worker}"))
+        # two threads each (the multi-worker tests need two), not all cores in every process
+        os.environ.setdefault("TAICHI_DEM_THREADS", str(min(2, os.cpu_count() or 1)))
+    os.environ.setdefault("TI_OFFLINE_CACHE_MAX_SIZE_OF_FILES", str(KERNEL_CACHE_BYTES))
     if not backend.is_initialized():
         td.init()
 
 
 @pytest.fixture(autouse=True)
-def _free_simulations():
-    """Each test's simulations are destroyed after it: Taichi's CPU runtime holds at most 512
-    field trees at once, and a session of this size would pass that (silently corrupting
-    the runtime) if simulations were kept."""
+def _fresh_taichi():
+    """Each test starts on a Taichi runtime of its own, and its simulations are destroyed after
+    it. Taichi's offline cache keys a kernel by the numbers its fields have in the runtime, so
+    on a fresh runtime a test finds its kernels cached whichever tests ran before it in its
+    process; and the CPU runtime holds at most 512 field trees at once (a session of this size
+    would pass that, silently corrupting the runtime, if simulations were kept)."""
+    td.init()
     yield
     from taichi_dem.simulation import destroy_all
     destroy_all()

@@ -11,14 +11,15 @@ from taichi_dem.laws.tangential import rotate_into_plane, tangential_force
 from taichi_dem.laws.twisting import twisting_torque_sds
 
 vec3 = ti.types.vector(3, ti.f64)
-out = None
+_made = [None, None]     # the Taichi runtime and its output field (each test starts a new runtime)
 
 
 def _out():
-    global out
-    if out is None:
-        out = ti.Vector.field(3, ti.f64, shape=2)
-    return out
+    """Two 3-vectors the kernels write their results into, made once per Taichi runtime."""
+    runtime = ti.lang.impl.get_runtime()
+    if _made[0] is not runtime:
+        _made[:] = runtime, ti.Vector.field(3, ti.f64, shape=2)
+    return _made[1]
 
 
 @ti.kernel
