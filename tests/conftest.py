@@ -1,4 +1,4 @@
-"""Test set-up: Taichi on the CPU, once per test process, with kernel bounds checks off.
+"""Test set-up: Taichi on the CPU, a fresh runtime for each test, with kernel bounds checks off.
 
 ``TAICHI_DEM_ARCH=gpu pytest`` runs the same tests on a GPU. The tests run in one process per
 core (pytest-xdist, ``-n auto`` in pyproject.toml; ``-n 0`` runs them in this process): most of
