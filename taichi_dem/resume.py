@@ -38,14 +38,15 @@ def state_dict(sim) -> dict:
         "drum_turn": {str(k): list(v) for k, v in sim.drums.turns.items()},
         "steps": sim.steps, "rebuilds": sim.rebuilds, "sort_every": sim.sort_every,
     }
-    arrays = {f"state_{name}": values for name, values in sim.state.read(ParticleState.FIELDS).items()}
+    # the grains and their wall histories in one copy
+    walls = [name for name in ContactPool.HISTORIES if getattr(sim._wall_set, name) is not None]
+    keys = [f"state_{name}" for name in ParticleState.FIELDS] + [f"wall_{name}" for name in walls]
+    fields = [getattr(sim.state, name) for name in ParticleState.FIELDS]
+    arrays = dict(zip(keys, field_io.read(fields + [getattr(sim._wall_set, name) for name in walls])))
     arrays["state_ids"] = sim._ids
     count, partner, history = sim.contacts.lists()
     arrays["pool_count"], arrays["pool_partner"] = count, partner
     arrays |= {f"pool_{name}": values for name, values in history.items()}
-    walls = [name for name in ContactPool.HISTORIES if getattr(sim._wall_set, name) is not None]
-    wall_fields = [getattr(sim._wall_set, name) for name in walls]
-    arrays |= {f"wall_{name}": v for name, v in zip(walls, field_io.read(wall_fields))}
     for w, (count, feature, history) in enumerate(sim.contacts.mesh_list_arrays()):
         arrays[f"mesh{w}_count"] = count
         arrays[f"mesh{w}_feature"] = feature

@@ -50,8 +50,7 @@ class ParticleState:
     def to_numpy(self) -> dict:
         """Float64 copies of the state arrays, keyed as in ``Simulation.snapshot``."""
         names = ("position", "velocity", "angular_velocity", "angle", "radius", "force", "torque")
-        arrays = field_io.read(getattr(self, name) for name in names)
-        return {k: v[: self.n].astype(np.float64) for k, v in zip(names, arrays)}
+        return {k: v[: self.n].astype(np.float64) for k, v in self.read(names).items()}
 
     def read(self, names) -> dict:
         """Copies of the fields ``names``, in their own element type."""
