@@ -5,8 +5,10 @@ Ceilings, measured with Taichi kernels on the threads Taichi was given:
 * f64 arithmetic: eight independent multiply-add chains per iteration (LLVM
   may pack them into one vector register, so this can be the vector peak; the
   step's kernels are mostly scalar code and cannot reach it);
-* memory: a parallel copy of an f64 field of 32 MiB (in cache on most servers)
-  and of 512 MiB (twice that in all: main memory), counting the bytes read and written.
+* memory: a parallel copy of an f64 field of 2 to 512 MiB, counting the bytes
+  read and written: 32 MiB is the "cache" ceiling (in cache on most servers),
+  512 MiB (twice that in all) main memory; the sizes between show where the
+  step's own data (about 2 kB a grain) leaves the cache.
 
 Work per particle-step, counted by hand from ``forces/``,
 ``laws/`` and ``stepping.py`` for the full model (normal, tangential, rolling
@@ -85,11 +87,18 @@ def flop_ceiling(threads: int, iterations: int = 20_000_000) -> float:
     return 2.0 * _CHAINS * iterations * workers / best
 
 
+COPY_MIB = (2, 8, 32, 128, 512)     # copy sizes [MiB]: 32 is "cache", 512 "memory"
+
+
 def bandwidth(megabytes: int, repeats: int = 5) -> float:
     """Copy rate [bytes/s] (read + write) of an f64 field of ``megabytes`` MiB, best of repeats."""
+    from taichi_dem.fields import FieldGroup
+
     n = megabytes * 2**20 // 8
-    a = ti.field(ti.f64, n)
-    b = ti.field(ti.f64, n)
+    group = FieldGroup()
+    a = group.scalar(ti.f64, (n,))
+    b = group.scalar(ti.f64, (n,))
+    group.finalize()
 
     @ti.kernel
     def copy():
@@ -104,9 +113,12 @@ def bandwidth(megabytes: int, repeats: int = 5) -> float:
         copy()
         ti.sync()
         best = min(best, time.perf_counter() - t0)
+    group.destroy()
     return 2.0 * n * 8 / best
 
 
 def ceilings(threads: int) -> dict:
-    """The measured ceilings: f64 flop/s, and copy bandwidth in cache and in main memory."""
-    return {"flop/s": flop_ceiling(threads), "cache B/s": bandwidth(32), "memory B/s": bandwidth(512)}
+    """The measured ceilings: f64 flop/s, and copy bandwidth in cache and in main memory
+    (``copy B/s``: MiB -> rate, for each of :data:`COPY_MIB`)."""
+    copy = {mib: bandwidth(mib) for mib in COPY_MIB}
+    return {"flop/s": flop_ceiling(threads), "cache B/s": copy[32], "memory B/s": copy[512], "copy B/s": copy}
