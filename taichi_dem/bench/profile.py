@@ -108,8 +108,8 @@ def _print_roofline(measured):
     ceil = roofline.ceilings(threads)
     print(f"\nroofline, {threads} thread(s): f64 multiply-add {ceil['flop/s']:.2e} flop/s, copy "
           f"{ceil['cache B/s'] / 1e9:.1f} GB/s in cache, {ceil['memory B/s'] / 1e9:.1f} GB/s from memory")
-    print("copy of one field of " + ", ".join(f"{mib} MiB {rate / 1e9:.1f}" for mib, rate in ceil["copy B/s"].items())
-          + " GB/s")
+    sizes = ", ".join(f"{mib} MiB {rate / 1e9:.1f}" for mib, rate in ceil["copy B/s"].items())
+    print(f"copy of one field of {sizes} GB/s")
     print("\n| scene | pairs listed / touching per grain | flops / p-s | bytes / p-s | bound [us/step] "
           "(flops, cache) | step / bound | loads / its bound | update / its bound |")
     print("|---|---|---|---|---|---|---|---|")

@@ -8,7 +8,7 @@ Ceilings, measured with Taichi kernels on the threads Taichi was given:
 * memory: a parallel copy of an f64 field of 2 to 512 MiB, counting the bytes
   read and written: 32 MiB is the "cache" ceiling (in cache on most servers),
   512 MiB (twice that in all) main memory; the sizes between show where the
-  step's own data (about 2 kB a grain) leaves the cache.
+  step's own data (about 1 kB a grain) leaves the cache.
 
 Work per particle-step, counted by hand from ``forces/``,
 ``laws/`` and ``stepping.py`` for the full model (normal, tangential, rolling
