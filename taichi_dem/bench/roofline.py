@@ -34,6 +34,9 @@ import time
 import numpy as np
 import taichi as ti
 
+from taichi_dem.fields import FieldGroup
+from taichi_dem.workers import STRIDE, WorkerTeam, team_size
+
 FLOPS_LISTED, BYTES_LISTED = 18, 32
 FLOPS_TOUCHING, BYTES_TOUCHING = 213, 196
 FLOPS_GATHER, BYTES_GATHER = 6, 56
@@ -54,9 +57,6 @@ def flop_ceiling(threads: int, iterations: int = 20_000_000) -> float:
     One task per thread, as the step's workers run (:mod:`taichi_dem.workers`): the tasks meet
     at a barrier first, so each has a thread of its own (Taichi's pool may otherwise hand both
     to the thread that wakes first). Best of 3 runs."""
-    from taichi_dem.fields import FieldGroup
-    from taichi_dem.workers import STRIDE, WorkerTeam, team_size
-
     workers = team_size(threads)
     group = FieldGroup()
     team = WorkerTeam(group, workers)
@@ -92,8 +92,6 @@ COPY_MIB = (2, 8, 32, 128, 512)     # copy sizes [MiB]: 32 is "cache", 512 "memo
 
 def bandwidth(megabytes: int, repeats: int = 5) -> float:
     """Copy rate [bytes/s] (read + write) of an f64 field of ``megabytes`` MiB, best of repeats."""
-    from taichi_dem.fields import FieldGroup
-
     n = megabytes * 2**20 // 8
     group = FieldGroup()
     a = group.scalar(ti.f64, (n,))
