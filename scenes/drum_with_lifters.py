@@ -13,8 +13,8 @@ drum.gif, flow.csv, snapshots, checkpoints.
 """
 import os
 
-from taichi_dem.mesh_files import write_stl
-from taichi_dem.mesh_shapes import drum_with_lifters
+from taichi_dem.walls.mesh_files import write_stl
+from taichi_dem.walls.mesh_shapes import drum_with_lifters
 from taichi_dem.scenes import drum
 
 OUT = os.path.join("renders", "drum_with_lifters")

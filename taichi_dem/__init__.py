@@ -15,14 +15,26 @@ import os
 # Taichi prints a version banner on import; `taichi-dem info` reports the version instead
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "false")
 
-from .backend import ensure_initialized, init
-from .material import NORMAL_MODELS, ROLLING_MODELS, Effects, Material
-from .simulation import NonFiniteStateError, Simulation
-from .timestep import contact_time, critical_dt, dt_fraction, restitution
-from .mesh_wall import MeshWall
-from .walls import Drum, PlaneWall
-from .recorder import Recorder
-from .runner import SceneRunner, Stage, run_scene
+from .core.backend import ensure_initialized, init
+from .model.material import NORMAL_MODELS, ROLLING_MODELS, Effects, Material
+from .engine.simulation import NonFiniteStateError, Simulation
+from .model.timestep import contact_time, critical_dt, dt_fraction, restitution
+from .walls.mesh_wall import MeshWall
+from .walls.plane_and_drum import Drum, PlaneWall
+from .run.recorder import Recorder
+from .run.scene_runner import SceneRunner, Stage, run_scene
+
+from .core import old_paths as _old_paths
+
+_old_paths.install()
+
+
+def __getattr__(name):
+    """``td.timestep`` and the other modules from before the wings: the module at its new path."""
+    if name in _old_paths.MOVED_MODULES:
+        return _old_paths.module(name)
+    raise AttributeError(f"module 'taichi_dem' has no attribute {name!r}")
+
 
 __all__ = [
     "Drum", "Effects", "Material", "MeshWall", "NORMAL_MODELS", "NonFiniteStateError", "PlaneWall",

@@ -16,13 +16,11 @@ and so on), so ``taichi-dem drum --rpm 45`` and ``drum.run(DrumOptions(rpm=45))`
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import platform
 import sys
-import typing
 
-from .scenes.options import OptionError
+from .scenes.options import add_options, options_from
 
 SCENES = {   # subcommand: (module under taichi_dem.scenes, its options class, one-line help)
     "drum": ("drum", "DrumOptions", "the rotating drum (the main job): frames, movie, flow numbers"),
@@ -44,33 +42,6 @@ def _module(package: str, name: str):
     return importlib.import_module(f"taichi_dem.{package}.{name}")
 
 
-def add_options(parser: argparse.ArgumentParser, cls) -> None:
-    """One ``--flag`` per field of the options dataclass ``cls``: ``--name-with-dashes``;
-    booleans as ``--x/--no-x``; enumerations with ``choices``."""
-    hints = typing.get_type_hints(cls)
-    for f in dataclasses.fields(cls):
-        flag = "--" + f.name.replace("_", "-")
-        text = f.metadata.get("help", "")
-        kind = hints[f.name]
-        if kind is bool:
-            parser.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default,
-                                help=text)
-            continue
-        if kind not in (int, float, str):                      # Optional[X]: the X
-            kind = next(a for a in typing.get_args(kind) if a is not type(None))
-        choices = [c for c in (f.metadata.get("choices") or ()) if c is not None] or None
-        parser.add_argument(flag, dest=f.name, type=kind, default=f.default, choices=choices,
-                            help=f"{text} (default: %(default)s)")
-
-
-def options_from(parser: argparse.ArgumentParser, cls, args: argparse.Namespace):
-    """The options dataclass from parsed arguments; a refused value exits 2 with the usage."""
-    try:
-        return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
-    except OptionError as e:
-        parser.error(f"argument --{e.name.replace('_', '-')}: {e.message}")
-
-
 def _run_scene(parser, name, args):
     module_name, cls_name, _ = SCENES[name]
     module = _module("scenes", module_name)
@@ -87,8 +58,8 @@ def info() -> str:
     import taichi as ti
 
     import taichi_dem as td
-    from .backend import WORKERS_FROM, cpu_threads, is_initialized, serial_below, threads_source
-    from .cpus import usable_cpus
+    from .core.backend import WORKERS_FROM, cpu_threads, is_initialized, serial_below, threads_source
+    from .core.cpus import usable_cpus
     from .render import ggui
     from importlib.metadata import PackageNotFoundError, version
     try:

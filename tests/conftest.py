@@ -9,8 +9,8 @@ import os
 import pytest
 
 import taichi_dem as td
-from taichi_dem import backend
-from taichi_dem.cpus import usable_cpus
+from taichi_dem.core import backend
+from taichi_dem.core.cpus import usable_cpus
 
 
 # kernels of the whole suite: past Taichi's default cap of 100 MB, each run would compile again
@@ -41,5 +41,5 @@ def _fresh_taichi():
     would pass that, silently corrupting the runtime, if simulations were kept)."""
     td.init()
     yield
-    from taichi_dem.simulation import destroy_all
+    from taichi_dem.engine.simulation import destroy_all
     destroy_all()

@@ -16,7 +16,7 @@ import numpy as np
 import taichi as ti
 
 import taichi_dem as td
-from taichi_dem.fill import fill_drum, radii
+from taichi_dem.scenes.fill import fill_drum, radii
 
 arch, out = sys.argv[1], sys.argv[2]
 scene = sys.argv[3] if len(sys.argv) > 3 else "drum"
@@ -35,7 +35,7 @@ def pile():
                    -1).reshape(-1, 3)[:n]
     pos = (idx + 0.5) * side / m + rng.uniform(-0.04e-3, 0.04e-3, (n, 3))
     pos[:, 2] = 1.6e-3 + 3.1e-3 * idx[:, 2]
-    sim = td.Simulation(td.timestep.settling_material(mat), td.Effects(gravity=(0, 0, -100 * 9.81)),
+    sim = td.Simulation(td.model.timestep.settling_material(mat), td.Effects(gravity=(0, 0, -100 * 9.81)),
                         dt=td.dt_fraction(mat, 30, radius=0.5e-3), periodic={"x": (0, side), "y": (0, side)},
                         contacts_per_grain=1, sort_every=10**9)
     sim.add_wall(td.PlaneWall())
@@ -60,10 +60,10 @@ fx = td.Effects(tangential=True, rolling="sds", gravity=(0.0, 0.0, -9.81))
 drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.012, length=0.006, angular_velocity=0.0)
 r = radii(120 if scene == "drum" else 60, mat.radius, spread=0.1, seed=3)
 if scene == "mesh":        # the same drum as a turning 48-segment mesh, with end caps
-    from taichi_dem.mesh_shapes import cylinder
+    from taichi_dem.walls.mesh_shapes import cylinder
     wall_shape = td.MeshWall(*cylinder(drum.radius, drum.length, segments=48, axis=drum.axis), axis=drum.axis)
 # grains in cell order from the first step on both; re-sorting during the run is CPU-only
-sim = td.Simulation(td.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 20, radius=float(r.min())),
+sim = td.Simulation(td.model.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 20, radius=float(r.min())),
                     sort_every=10**9)
 wall = sim.add_wall(drum if scene == "drum" else wall_shape)
 sim.add_particles(fill_drum(drum, r, (0.0, 0.0, -9.81), seed=3), radius=r)

@@ -7,7 +7,8 @@ import math
 
 import pytest
 
-from taichi_dem import Material, timestep
+from taichi_dem import Material
+from taichi_dem.model import timestep
 from taichi_dem.bench import accuracy_cost as study
 from taichi_dem.sweep import load
 from taichi_dem.sweep.results import read

@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from taichi_dem.bench import positive_int
+from taichi_dem.core.arguments import positive_int
 from taichi_dem.bench.lammps_vs_taichi import MAX_IMBALANCE, rank_balance
 
 # the per-rank statistics LAMMPS prints after a run, as it prints them
@@ -61,7 +61,7 @@ def test_thermo_rows_and_rate_come_from_the_last_run():
 
 
 def test_drum_observables_leave_out_the_start_and_refuse_a_disagreement():
-    from taichi_dem.bench.lammps_vs_taichi import DRUM_CONTACTS, DRUM_TILT_DEG, drum_disagreement, drum_observables
+    from taichi_dem.bench.lammps_vs_taichi import (DRUM_CONTACTS, DRUM_TILT_DEG, drum_disagreement, drum_observables)
     # the centre of mass 10 mm below the axis and 10 mm towards -x: a tilt of 45 deg
     z, tilt = drum_observables([[20, 9, 5.0, 0.0, -0.01], [100, 9, 2.0, -0.01, -0.01], [200, 9, 3.0, -0.01, -0.01]])
     assert z == pytest.approx(2.5) and tilt == pytest.approx(45.0)

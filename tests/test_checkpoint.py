@@ -7,7 +7,7 @@ import pytest
 
 import taichi_dem as td
 from helpers import lattice_cluster
-from taichi_dem.timestep import settling_material
+from taichi_dem.model.timestep import settling_material
 
 
 def drum_scene(precision, twisting=None):

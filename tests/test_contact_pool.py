@@ -70,7 +70,7 @@ def test_periodic_axis_too_short_for_the_grid_is_refused():
 def test_parallel_runs_are_reproducible_bit_for_bit():
     """A cluster above the serial threshold, so the loops run on every CPU thread: loads
     are gathered per grain in partner order without float atomics, so two runs agree exactly."""
-    from taichi_dem.backend import serial_below
+    from taichi_dem.core.backend import serial_below
     side = int(math.ceil(max(serial_below() + 1, 1000) ** (1 / 3)))   # off the CPU serial_below() is 0
 
     def run():
@@ -114,13 +114,13 @@ def test_incoming_lists_are_the_inverse_of_the_partner_lists():
 
 def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
     """Small scenes step on one CPU worker (backend.WORKERS_FROM); larger ones split the
-    grains between workers that meet at a barrier (taichi_dem.workers), and the rebuild runs
+    grains between workers that meet at a barrier (taichi_dem.core.workers), and the rebuild runs
     parallel loops. The same scene with the serial threshold at 0 must give the one-worker
     trajectory to the bit (each grain's arithmetic is the same; the rebuild's atomics only
     fill lists that are sorted afterwards; loads are gathered in partner order), so a race
     between the workers, or a barrier that lets one run ahead, shows here."""
-    import taichi_dem.assembly as assembly
-    from taichi_dem import backend
+    from taichi_dem.engine import build
+    from taichi_dem.core import backend
 
     def run(effects):
         mat = td.Material()
@@ -132,7 +132,7 @@ def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
 
     effects = td.Effects(tangential=True, rolling="sds", gravity=None)
     serial, a = run(effects)
-    monkeypatch.setattr(assembly, "serial_below", lambda: 0)
+    monkeypatch.setattr(build, "serial_below", lambda: 0)
     monkeypatch.setattr(backend, "WORKERS_FROM", 0)
     parallel, b = run(effects)
     assert not parallel._serial and parallel.pool.capacity > 2 and parallel.rebuilds > 2

@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from taichi_dem import backend, cpus, workers
-from taichi_dem.cpus import usable_cpus
+from taichi_dem.core import backend, cpus, workers
+from taichi_dem.core.cpus import usable_cpus
 
 V2 = "/sys/fs/cgroup/cpu.max"
 V1_QUOTA, V1_PERIOD = "/sys/fs/cgroup/cpu/cpu.cfs_quota_us", "/sys/fs/cgroup/cpu/cpu.cfs_period_us"
@@ -128,7 +128,7 @@ import json, os, time
 os.sched_setaffinity(0, {%d})
 import taichi as ti
 from taichi_dem import backend, cpus, workers
-from taichi_dem.fields import FieldGroup
+from taichi_dem.core.field_groups import FieldGroup
 backend.init(threads=2)
 
 group = FieldGroup()
@@ -172,7 +172,7 @@ def test_two_workers_on_one_cpu_still_meet(tmp_path):
 
 
 def test_spin_only_teams_compile_no_yield():
-    from taichi_dem.fields import FieldGroup
+    from taichi_dem.core.field_groups import FieldGroup
     group = FieldGroup()
     spin_only = workers.WorkerTeam(group, 2, yield_after=None)
     default = workers.WorkerTeam(group, 2)

@@ -12,8 +12,7 @@ import pytest
 import taichi_dem as td
 from taichi_dem import cli
 from taichi_dem.analysis.collision import head_on
-from taichi_dem.bench.lammps_vs_taichi import MAX_IMBALANCE, drum_observables, rank_balance, run_lammps, taichi_rows, \
-    thermo_rows
+from taichi_dem.bench.lammps_vs_taichi import (MAX_IMBALANCE, drum_observables, rank_balance, run_lammps, taichi_rows, thermo_rows)
 from taichi_dem.export import lammps
 from taichi_dem.scenes import collision, drum
 

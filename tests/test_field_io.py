@@ -1,10 +1,10 @@
-"""Host copies of many fields at once (taichi_dem.field_io): exact, in each field's own type."""
+"""Host copies of many fields at once (taichi_dem.core.host_copies): exact, in each field's own type."""
 import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_dem import field_io
-from taichi_dem.fields import FieldGroup
+from taichi_dem.core import host_copies
+from taichi_dem.core.field_groups import FieldGroup
 
 
 @pytest.fixture
@@ -21,7 +21,7 @@ def fields():
     group.finalize()
     # Taichi lays out new vector fields at the next kernel compile: compile one before a test
     # can fail without one, or the destroyed tree would be laid out later
-    field_io.read([made["f32 vectors"]])
+    host_copies.read([made["f32 vectors"]])
     yield made
     group.destroy()
 
@@ -38,8 +38,8 @@ def _values(rng):
 
 def test_write_then_read_gives_every_value_back_to_the_bit_in_the_fields_type(fields):
     values = _values(np.random.default_rng(3))
-    field_io.write((fields[k], v) for k, v in values.items())
-    back = dict(zip(values, field_io.read(fields[k] for k in values)))
+    host_copies.write((fields[k], v) for k, v in values.items())
+    back = dict(zip(values, host_copies.read(fields[k] for k in values)))
     # what Taichi's own per-field copies hold: numpy's cast to the field's type
     assert np.array_equal(fields["f64"].to_numpy(), values["f64"])
     assert np.array_equal(fields["f32 vectors"].to_numpy(), values["f32 vectors"].astype(np.float32))
@@ -56,34 +56,34 @@ def test_write_then_read_gives_every_value_back_to_the_bit_in_the_fields_type(fi
 def test_a_second_write_replaces_only_the_fields_it_names(fields):
     rng = np.random.default_rng(4)
     first = _values(rng)
-    field_io.write((fields[k], v) for k, v in first.items())
-    field_io.write([(fields["f64"], np.arange(7.0))])
+    host_copies.write((fields[k], v) for k, v in first.items())
+    host_copies.write([(fields["f64"], np.arange(7.0))])
     assert np.array_equal(fields["f64"].to_numpy(), np.arange(7.0))
     assert np.array_equal(fields["i32 rows"].to_numpy(), first["i32 rows"])
 
 
 def test_values_of_the_wrong_shape_and_0d_fields_are_refused(fields):
     with pytest.raises(ValueError, match=r"shape \(7, 3\).*\(7,\)"):
-        field_io.write([(fields["f32 vectors"], np.zeros(7))])
+        host_copies.write([(fields["f32 vectors"], np.zeros(7))])
     with pytest.raises(TypeError, match="0-d"):
-        field_io.read([fields["0-d"]])
+        host_copies.read([fields["0-d"]])
 
 
 def test_a_field_read_twice_gives_two_arrays(fields):
-    field_io.write([(fields["f64"], np.arange(7.0))])
-    first, second = field_io.read([fields["f64"], fields["f64"]])
+    host_copies.write([(fields["f64"], np.arange(7.0))])
+    first, second = host_copies.read([fields["f64"], fields["f64"]])
     first[0] = 99.0
     assert second[0] == 0.0
 
 
 def test_fields_that_overfill_one_flat_array_go_to_a_second(fields, monkeypatch):
-    monkeypatch.setattr(field_io, "MAX_FLAT", 50)        # 7 + 45 f64 values need two arrays
+    monkeypatch.setattr(host_copies, "MAX_FLAT", 50)        # 7 + 45 f64 values need two arrays
     pair = [fields["f64"], fields["f64 vector rows"]]
-    assert len(field_io._layouts([(f,) for f in pair])[0]) == 2
+    assert len(host_copies._layouts([(f,) for f in pair])[0]) == 2
     rows = np.arange(45.0).reshape(3, 5, 3)
-    field_io.write([(pair[0], np.arange(7.0)), (pair[1], rows)])
-    f64, back = field_io.read(pair)
+    host_copies.write([(pair[0], np.arange(7.0)), (pair[1], rows)])
+    f64, back = host_copies.read(pair)
     assert np.array_equal(f64, np.arange(7.0)) and np.array_equal(back, rows)
-    monkeypatch.setattr(field_io, "MAX_FLAT", 40)        # one field past what an array indexes
+    monkeypatch.setattr(host_copies, "MAX_FLAT", 40)        # one field past what an array indexes
     with pytest.raises(ValueError, match="45 elements"):
-        field_io.read([pair[1]])
+        host_copies.read([pair[1]])

@@ -7,7 +7,7 @@ import pytest
 
 import taichi_dem as td
 from taichi_dem.analysis.flow import angle_of_repose, froude_number
-from taichi_dem.fill import fill_drum, grains_for_fill, radii
+from taichi_dem.scenes.fill import fill_drum, grains_for_fill, radii
 
 
 @pytest.mark.parametrize("end_walls, spread", [(True, 0.0), (False, 0.3)])

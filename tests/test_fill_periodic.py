@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.fill import fill_drum, grains_for_fill, radii
+from taichi_dem.scenes.fill import fill_drum, grains_for_fill, radii
 
 GRAVITY = (0.0, 0.0, -9.81)
 

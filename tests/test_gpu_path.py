@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from taichi_dem.backend import gpu_runtime_present
+from taichi_dem.core.backend import gpu_runtime_present
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 LAVAPIPE = any(f.startswith("lvp_icd") for f in os.listdir("/usr/share/vulkan/icd.d")) \

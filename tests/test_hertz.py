@@ -130,7 +130,7 @@ def test_grain_on_wall_has_m_star_m_r_star_r_and_the_mixed_modulus(wall_material
     t_c, e, expected = _wall_contact(mat, 0.3, wall_material)
     assert t_c == pytest.approx(expected, rel=1e-2)
     assert e == pytest.approx(1.0, abs=1e-5)
-    assert t_c == pytest.approx(td.timestep.wall_contact_time(mat, wall_material, effects=HERTZ, speed=0.3),
+    assert t_c == pytest.approx(td.model.timestep.wall_contact_time(mat, wall_material, effects=HERTZ, speed=0.3),
                                 rel=2e-3)
 
 

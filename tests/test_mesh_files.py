@@ -5,8 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from taichi_dem.mesh_files import check_mesh, read_mesh, write_stl
-from taichi_dem.mesh_shapes import cylinder
+from taichi_dem.walls.mesh_files import check_mesh, read_mesh, write_stl
+from taichi_dem.walls.mesh_shapes import cylinder
 
 # A square in z = 0 (normal +z) and a tilted triangle, on float32-exact coordinates.
 SQUARE_V = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0], [0.5, 0.25, 3]], float)

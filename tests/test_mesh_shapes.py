@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from taichi_dem.mesh_shapes import cylinder, drum_with_lifters, vertex_radius
+from taichi_dem.walls.mesh_shapes import cylinder, drum_with_lifters, vertex_radius
 
 R, L, N = 0.025, 0.010, 64          # the typical drum: 25 mm radius, 10 mm long
 H, W, K = 0.004, 0.002, 6           # 6 lifters 4 mm high, 2 mm wide

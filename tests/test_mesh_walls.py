@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.mesh_shapes import cylinder
+from taichi_dem.walls.mesh_shapes import cylinder
 
 G = 9.81
 L = 0.01        # half side of the test squares [m]
@@ -189,7 +189,7 @@ def test_rolling_resistance_holds_grain_in_mesh_drum_at_atan_mu_r():
     passing under it tilt its contact by up to 180/256 degrees either way and kick it at
     each corner (2 Omega R_d tan(pi/256) = 2 mm/s), so the normal damping is raised (e = 0.3)
     to keep it from hopping, and the spin, which the kicks raise, is held to 10 %."""
-    mat = dataclasses.replace(td.timestep.settling_material(td.Material(mu_r=0.3), 0.3),
+    mat = dataclasses.replace(td.model.timestep.settling_material(td.Material(mu_r=0.3), 0.3),
                               gamma_t=td.Material().gamma_t)
     omega, r_d = math.pi, 0.025
     theta = math.atan(mat.mu_r)
@@ -215,7 +215,7 @@ def test_rolling_resistance_holds_grain_in_mesh_drum_at_atan_mu_r():
 def mesh_drum_scene(sort_every=0):
     """27 grains settling in a turning 48-segment mesh drum (end caps on)."""
     from helpers import lattice_cluster
-    mat = td.timestep.settling_material(td.Material())
+    mat = td.model.timestep.settling_material(td.Material())
     sim = td.Simulation(mat, td.Effects(rolling="sds"), dt=td.dt_fraction(mat, 30), sort_every=sort_every)
     wall = sim.add_wall(td.MeshWall(*cylinder(0.008, 0.008, segments=48, axis=(0, 1, 0)), axis=(0, 1, 0),
                                     angular_velocity=0.0))

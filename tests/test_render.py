@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.fill import fill_drum, grains_for_fill, radii
+from taichi_dem.scenes.fill import fill_drum, grains_for_fill, radii
 from taichi_dem.render import DrumCamera, grain_colors, make_renderer
 from taichi_dem.render import ggui
 
@@ -212,7 +212,7 @@ class FixedRenderer:
 @pytest.mark.parametrize("coloring", ["speed", "initial"])
 def test_recorder_annotates_its_frames_unless_told_not_to(tmp_path, coloring):
     import imageio.v3 as iio
-    from taichi_dem.drum_recorder import DrumRecorder
+    from taichi_dem.run.drum_recorder import DrumRecorder
 
     drum = td.Drum(center=(0.0, 0.0, 0.0), axis=(0, 1, 0), radius=0.025, length=0.01)
     r = radii(grains_for_fill(drum, 1e-3, 0.2), 1e-3, 0.2, seed=1)

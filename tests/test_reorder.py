@@ -4,8 +4,8 @@ import pytest
 
 import taichi_dem as td
 from helpers import converging_cluster, lattice_cluster
-from taichi_dem import reorder
-from taichi_dem.timestep import settling_material
+from taichi_dem.contacts import grain_order
+from taichi_dem.model.timestep import settling_material
 
 
 @pytest.mark.parametrize("periodic, axes", [((False, False, False), (1, 2, 0)),   # longest first
@@ -14,7 +14,7 @@ from taichi_dem.timestep import settling_material
 def test_cell_order_is_slabs_along_the_longest_non_periodic_axis(periodic, axes):
     rng = np.random.default_rng(1)
     position = rng.uniform(0, 1, (500, 3)) * [1.0, 4.0, 2.0]      # extents: y > z > x
-    perm = reorder.cell_order(position, 0.25, periodic)
+    perm = grain_order.cell_order(position, 0.25, periodic)
     cells = np.floor((position[perm] - position.min(axis=0)) / 0.25).astype(int)
     a, b, c = axes
     key = cells[:, a] * 10**6 + cells[:, b] * 10**3 + cells[:, c]
@@ -41,7 +41,7 @@ def test_permute_pairs_keeps_every_pair_once_in_its_lower_row_sorted():
         tw[i, s] = rng.normal()
         value[(i, j)] = (xi[i, s].copy(), tw[i, s])
     perm = rng.permutation(n)
-    new_count, new_partner, new_hist = reorder.permute_pairs(count, partner, {"xi_t": xi, "theta_tw": tw}, perm)
+    new_count, new_partner, new_hist = grain_order.permute_pairs(count, partner, {"xi_t": xi, "theta_tw": tw}, perm)
     seen = set()
     for a in range(n):
         row = new_partner[a, :new_count[a]]
@@ -149,7 +149,7 @@ def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact(monkeypatch
     the host grows the pool from the lists saved before it. A re-sort due at that same step
     must come after the growth (it reads the lists): the run equals one whose pool never had
     to grow."""
-    from taichi_dem import backend
+    from taichi_dem.core import backend
     monkeypatch.setattr(backend, "WORKERS_FROM", 0)     # a team for these 125 grains
     step_of_growth = 2211          # the second growth of this run: checked below
     grows = converging_cluster(1, step_of_growth)

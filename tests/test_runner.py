@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import taichi_dem as td
-from taichi_dem.mesh_shapes import cylinder
-from taichi_dem.mesh_wall import cylinder_bounds
+from taichi_dem.walls.mesh_shapes import cylinder
+from taichi_dem.walls.mesh_wall import cylinder_bounds
 from taichi_dem.render import Camera
-from taichi_dem.runner import SceneRunner, Stage, run_scene
-from taichi_dem.simulation import Simulation
+from taichi_dem.run.scene_runner import SceneRunner, Stage, run_scene
+from taichi_dem.engine.simulation import Simulation
 
 G = 9.81
 

@@ -151,7 +151,7 @@ def test_angle_of_repose_grows_with_rotation_speed(tmp_path):
 
 
 def test_interrupted_drum_run_keeps_its_frames_and_resumes_to_the_same_result(tmp_path, monkeypatch):
-    from taichi_dem.drum_recorder import DrumRecorder
+    from taichi_dem.run.drum_recorder import DrumRecorder
     from taichi_dem.io.snapshots import load_npz
 
     options = quick(duration=0.06, checkpoint_every=2, movie=False)
@@ -186,7 +186,7 @@ def test_drum_with_lifters_scene_keeps_grains_inside_and_off_the_lifters(tmp_pat
     """scenes/drum_with_lifters.py, shrunk: its STL is written and read back, the grains
     fill around the bars, and after turning none has left the drum or cut into a bar."""
     import drum_with_lifters
-    from taichi_dem.mesh_topology import distance_to_mesh
+    from taichi_dem.walls.mesh_topology import distance_to_mesh
     path = drum_with_lifters.write_mesh(str(tmp_path / "lifters.stl"))
     o = dataclasses.replace(drum_with_lifters.options, fill=0.2, settle=0.02, duration=0.04, fps=50.0,
                             width=160, height=120, quiet=True, out=str(tmp_path), mesh_file=path,

@@ -7,7 +7,7 @@ import pytest
 import taichi_dem as td
 from helpers import fitted_acceleration, touching_pairs
 from taichi_dem.analysis.collision import head_on
-from taichi_dem.fill import fill_drum, grains_for_fill, radii
+from taichi_dem.scenes.fill import fill_drum, grains_for_fill, radii
 
 G = 9.81
 TABLE1 = td.Material()
@@ -230,7 +230,7 @@ def test_hard_compressed_polydisperse_pile_loses_no_contact():
     pos[:, 2] = 1.6e-3 + 3.1e-3 * idx[:, 2]
     vel = rng.normal(0.0, 0.1, (n, 3))
     fx = td.Effects(gravity=(0, 0, -100 * G))
-    sim = td.Simulation(td.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 30, radius=0.5e-3),
+    sim = td.Simulation(td.model.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 30, radius=0.5e-3),
                         periodic={"x": (0, side), "y": (0, side)}, contacts_per_grain=1)
     sim.add_wall(td.PlaneWall())
     sim.add_particles(pos, velocity=vel, radius=rad)

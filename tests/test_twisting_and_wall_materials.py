@@ -103,8 +103,8 @@ def test_a_stiff_wall_material_tightens_the_stability_bound():
     dt = td.dt_fraction(grains, 10)
     stiff = dataclasses.replace(grains, k_n=grains.k_n * 1e3)
     # grain on the wall: w^2 = k_n / m, bound 2 / w (undamped part dominates)
-    bound = td.timestep.critical_dt(grains, td.Effects(), walls=[stiff])
-    assert bound == pytest.approx(min(td.timestep.critical_dt(grains),
+    bound = td.model.timestep.critical_dt(grains, td.Effects(), walls=[stiff])
+    assert bound == pytest.approx(min(td.model.timestep.critical_dt(grains),
                                       2 / math.sqrt(stiff.k_n / grains.mass())), rel=1e-2)
     sim = td.Simulation(grains, dt=dt)
     with pytest.raises(ValueError, match="stability bound"):

@@ -140,7 +140,7 @@ def test_overlapping_grains_at_start_are_warned_about():
 
 
 def test_a_run_that_goes_non_finite_stops_at_once_naming_step_grain_and_quantity(tmp_path):
-    from taichi_dem.drum_recorder import DrumRecorder
+    from taichi_dem.run.drum_recorder import DrumRecorder
     from taichi_dem.render import DrumCamera, make_renderer
 
     drum = td.Drum(center=(0, 0, 0), axis=(0, 1, 0), radius=0.01, length=0.006)
@@ -191,7 +191,7 @@ def test_mesh_walls_refuse_bad_meshes_and_grains_cutting_into_them():
 
 def test_a_grain_inside_a_closed_mesh_solid_is_refused():
     """A grain in the middle of a lifter bar (far from its faces) starts inside the solid."""
-    from taichi_dem.mesh_shapes import drum_with_lifters
+    from taichi_dem.walls.mesh_shapes import drum_with_lifters
     wall = td.MeshWall(*drum_with_lifters(0.025, 0.01, 32, 4, lifter_height=0.008, lifter_width=0.006,
                                           axis=(0, 1, 0)), axis=(0, 1, 0))
     sim = td.Simulation()

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from .. import timestep
-from ..material import Effects, Material
-from ..simulation import Simulation
+from ..model import timestep
+from ..model.material import Effects, Material
+from ..engine.simulation import Simulation
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +119,7 @@ def wall_impact_scene(material: Material | None = None, effects: Effects | None 
     a = math.radians(angle_deg)
     v = speed * np.array([math.sin(a), 0.0, -math.cos(a)])
     sim = Simulation(material, effects, dt=dt, precision=precision)
-    from ..walls import PlaneWall
+    from ..walls.plane_and_drum import PlaneWall
     sim.add_wall(PlaneWall(point=(0, 0, 0), normal=(0, 0, 1), material=wall_material))
     r = material.radius
     sim.add_particles([[0.0, 0.0, r - 2.5 * dt * v[2]]], velocity=[v])

@@ -32,8 +32,8 @@ import math
 
 import numpy as np
 
-from ..fill import _frame
-from ..walls import Drum
+from ..walls.plane_and_drum import drum_frame
+from ..walls.plane_and_drum import Drum
 from .statistics import BlockAverage, autocorrelation_time, block_average
 from .surface import SurfaceAccumulator
 
@@ -67,7 +67,7 @@ def angle_of_repose(position, radius, drum: Drum, angular_velocity: float,
     """
     position = np.asarray(position, float)
     radius = np.broadcast_to(np.asarray(radius, float), (len(position),))
-    _, up, horizontal = _frame(drum.axis, gravity)
+    _, up, horizontal = drum_frame(drum.axis, gravity)
     rel = position - np.asarray(drum.center, float)
     h = rel @ horizontal
     v = rel @ up + radius

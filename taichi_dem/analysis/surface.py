@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from .._validate import positive
-from ..fill import _frame
-from ..walls import Drum
+from ..core.arguments import positive
+from ..walls.plane_and_drum import drum_frame
+from ..walls.plane_and_drum import Drum
 from .statistics import BlockAverage
 
 
@@ -94,7 +94,7 @@ class SurfaceAccumulator:
         self.drum = drum
         self.grain_radius = positive("grain_radius", grain_radius)
         self.sign = 1.0 if angular_velocity >= 0 else -1.0
-        self.axis, self.up, self.horizontal = _frame(drum.axis, gravity)
+        self.axis, self.up, self.horizontal = drum_frame(drum.axis, gravity)
         self.center = np.asarray(drum.center, float)
         self.cell = positive("cell", cell if cell is not None else grain_radius)
         if not 0.0 < central <= 1.0:

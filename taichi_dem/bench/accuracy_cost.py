@@ -1,7 +1,7 @@
 """What accuracy costs in time: error and cost of each time step, precision and skin.
 
 Every setting is a point of a sweep (:mod:`taichi_dem.sweep`, scene ``accuracy``:
-:mod:`taichi_dem.bench.accuracy_cases`), run in a process of its own on a local Dask
+:mod:`taichi_dem.scenes.accuracy_case`), run in a process of its own on a local Dask
 cluster (2 workers x 1 Taichi thread on 2 cores), so memory stays flat however many settings
 there are, and an interrupted study picks up where it stopped (``OUT/results.csv``; rerun
 the same command). For dt = t_c / k (k in 5, 10, 20, 50, 100, 200), f32 and f64, and the
@@ -39,7 +39,7 @@ import time
 import numpy as np
 
 from ..io.atomic import atomic_path, write_text
-from . import positive_int
+from ..core.arguments import positive_int
 
 KS = (5, 10, 20, 50, 100, 200)
 PRECISIONS = ("f64", "f32")

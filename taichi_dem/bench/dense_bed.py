@@ -24,7 +24,8 @@ import numpy as np
 
 import taichi_dem as td
 
-from . import cache_dir, positive_int
+from . import cache_dir
+from ..core.arguments import positive_int
 
 EFFECT_SETS = {
     "normal only": td.Effects(tangential=False, rolling=None),

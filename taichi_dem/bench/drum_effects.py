@@ -20,10 +20,11 @@ import os
 import numpy as np
 
 import taichi_dem as td
-from taichi_dem.scenes import drum as drum_scene
+from ..scenes import drum as drum_scene
 
-from ..mesh_shapes import cylinder
-from . import cache_dir, dense_bed, positive_int
+from ..walls.mesh_shapes import cylinder
+from . import cache_dir, dense_bed
+from ..core.arguments import positive_int
 
 
 def settled_drum(wall: str = "analytic"):
@@ -49,7 +50,7 @@ def make_sim(position, radius, mat, effects, walls):
     drum = td.Drum(center=(0.0, 0.0, 0.0), axis=drum_scene.AXIS, radius=a.drum_radius,
                    length=a.length, angular_velocity=a.angular_velocity, end_walls=walls == "end walls")
     periodic = {"y": (-a.length / 2, a.length / 2)} if walls == "periodic" else None
-    dt = td.timestep.dt_fraction(mat, a.dt_fraction, radius=float(radius.min()))
+    dt = td.dt_fraction(mat, a.dt_fraction, radius=float(radius.min()))
     effects = dataclasses.replace(effects, gravity=drum_scene.GRAVITY)
     sim = td.Simulation(mat, effects, dt=dt, periodic=periodic)
     if walls == "mesh":

@@ -43,12 +43,13 @@ import tempfile
 import numpy as np
 
 import taichi_dem as td
-from taichi_dem.analysis.collision import head_on
-from taichi_dem.analysis.collision import head_on_start
-from taichi_dem.export.lammps_deck import drum_box, model_vars, write_data
-from taichi_dem.scenes import drum as drum_scene
+from ..analysis.collision import head_on
+from ..analysis.collision import head_on_start
+from ..export.lammps_deck import drum_box, model_vars, write_data
+from ..scenes import drum as drum_scene
 
-from . import cache_dir, dense_bed, positive_int
+from . import cache_dir, dense_bed
+from ..core.arguments import positive_int
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "lammps")
 FULL = dense_bed.EFFECT_SETS["full (+ rolling sds)"]
@@ -104,7 +105,7 @@ def lammps_rate(text: str) -> float:
 
 def taichi_label(sim) -> str:
     workers = sim._team.workers
-    return f"taichi_dem {td.backend.cpu_threads()} threads, {workers} worker{'s' if workers > 1 else ''}"
+    return f"taichi_dem {td.core.backend.cpu_threads()} threads, {workers} worker{'s' if workers > 1 else ''}"
 
 
 def alternate(lammps, sim, steps, repeats):
@@ -218,7 +219,7 @@ def flowing_drum() -> dict:
 
 
 def drum_dt(mat, state):
-    return td.timestep.dt_fraction(mat, DRUM.dt_fraction, radius=float(state["radius"].min()))
+    return td.dt_fraction(mat, DRUM.dt_fraction, radius=float(state["radius"].min()))
 
 
 def drum_sim(state, mat, skin=None):

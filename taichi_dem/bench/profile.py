@@ -17,9 +17,10 @@ import time
 import taichi as ti
 
 import taichi_dem as td
-from taichi_dem import stepping
+from ..engine import step_kernels
 
-from . import dense_bed, drum_effects, positive_int, roofline
+from . import dense_bed, drum_effects, roofline
+from ..core.arguments import positive_int
 
 
 def _scenes(mat, n_bed):
@@ -73,12 +74,12 @@ def run(args):
         @ti.kernel
         def loads(s: ti.template(), pool: ti.template(), meshes: ti.template()):
             for i in range(s.state.n):
-                stepping.grain_loads(s, pool, meshes, i, 0)
+                step_kernels.grain_loads(s, pool, meshes, i, 0)
 
         @ti.kernel
         def update(s: ti.template(), pool: ti.template(), meshes: ti.template()):
             for i in range(s.state.n):
-                stepping.gather_and_update(s, pool, meshes, i, 0)
+                step_kernels.gather_and_update(s, pool, meshes, i, 0)
 
         n = sim.n_particles
         calls = max(20, int(2e5 / n))

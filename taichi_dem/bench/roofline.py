@@ -11,7 +11,7 @@ Ceilings, measured with Taichi kernels on the threads Taichi was given:
   step's own data (about 1 kB a grain) leaves the cache.
 
 Work per particle-step, counted by hand from ``forces/``,
-``laws/`` and ``stepping.py`` for the full model (normal, tangential, rolling
+``laws/`` and ``engine/step_kernels.py`` for the full model (normal, tangential, rolling
 sds) in f64, one sqrt or division counted as one operation:
 
 * a listed pair that does not touch: separation (minimum image), distance,
@@ -34,8 +34,8 @@ import time
 import numpy as np
 import taichi as ti
 
-from taichi_dem.fields import FieldGroup
-from taichi_dem.workers import STRIDE, WorkerTeam, team_size
+from ..core.field_groups import FieldGroup
+from ..core.workers import STRIDE, WorkerTeam, team_size
 
 FLOPS_LISTED, BYTES_LISTED = 18, 32
 FLOPS_TOUCHING, BYTES_TOUCHING = 213, 196
@@ -54,7 +54,7 @@ def work_per_particle_step(listed_per_grain: float, touching_per_grain: float) -
 def flop_ceiling(threads: int, iterations: int = 20_000_000) -> float:
     """f64 multiply-add rate [flop/s] of ``threads`` threads (vectorised where LLVM packs the chains).
 
-    One task per thread, as the step's workers run (:mod:`taichi_dem.workers`): the tasks meet
+    One task per thread, as the step's workers run (:mod:`taichi_dem.core.workers`): the tasks meet
     at a barrier first, so each has a thread of its own (Taichi's pool may otherwise hand both
     to the thread that wakes first). Best of 3 runs."""
     workers = team_size(threads)

@@ -11,7 +11,7 @@ import subprocess
 import sys
 import tempfile
 
-from . import positive_int
+from ..core.arguments import positive_int
 
 PROBE = r"""
 import time

@@ -12,7 +12,7 @@ import statistics
 import tempfile
 import time
 
-from . import positive_int
+from ..core.arguments import positive_int
 
 OPTIONS = dict(drum_radius=0.015, length=0.008, periodic=True, settle=0.2, duration=2.0, fps=20.0)
 
@@ -22,7 +22,7 @@ def spec(n_points: int) -> dict:
 
 
 def sweep_seconds(n_points, workers, work) -> float:
-    from taichi_dem.sweep import run
+    from ..sweep import run
     out = tempfile.mkdtemp(dir=work)
     t0 = time.perf_counter()
     summary = run(spec(n_points), out, workers=workers, threads=1, progress=False, plot=False)

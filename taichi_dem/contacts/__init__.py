@@ -1,2 +1,4 @@
-"""Neighbour search (:mod:`.grid`), the contact pool (:mod:`.pool`) and the
-contact response that combines the laws (:mod:`.response`)."""
+"""Contacts: the neighbour grid (``grid``, by a counting sort with the prefix sums of ``scan``),
+the contact pool of candidate pairs with their histories (``pool``), each mesh wall's contact
+list (``mesh_list``), the grains' order in memory (``grain_order``), and the list that holds
+them together, rebuilt and grown (``neighbours``)."""

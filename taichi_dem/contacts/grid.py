@@ -21,18 +21,10 @@ import math
 
 import taichi as ti
 
-from ..fields import FieldGroup
-from ..workers import WHOLE
+from ..core.field_groups import FieldGroup
+from ..core.workers import WHOLE
+from ..core.cell_hash import hash_cell
 from .scan import SCAN_BLOCK, exclusive_scan
-
-
-@ti.func
-def hash_cell(c, n_buckets: ti.template()):
-    """The bucket of integer cell ``c`` in a table of ``n_buckets`` (a power of 2); the mesh
-    grids use it too (and ``mesh_topology.hash_cells`` on the host)."""
-    h = (ti.cast(c[0], ti.u32) * ti.u32(73856093)) ^ (ti.cast(c[1], ti.u32) * ti.u32(19349663)) \
-        ^ (ti.cast(c[2], ti.u32) * ti.u32(83492791))
-    return ti.cast(h & ti.u32(n_buckets - 1), ti.i32)
 
 
 @ti.data_oriented
@@ -122,10 +114,10 @@ class HashGrid:
     def build_lists(self, state: ti.template(), pool: ti.template(), old: ti.template(),
                     save_old: ti.template(), plan: ti.template(), w):
         """The rebuild's loops, each a no-op unless ``go`` is 1 (so a GPU can queue a rebuild
-        after every step and let the step's own flag decide: stepping.rebuild_queued).
+        after every step and let the step's own flag decide: step_kernels.rebuild_queued).
 
         ``plan`` runs the loops: ``WHOLE``, each a top-level loop of the kernel (``w = 0``);
-        or a :class:`~taichi_dem.workers.WorkerTeam`, whose worker ``w`` runs its share of
+        or a :class:`~taichi_dem.core.workers.WorkerTeam`, whose worker ``w`` runs its share of
         each loop and meets the others after it (a rebuild inside the CPU step launch).
         ``max_needed`` must be zeroed before (by one worker, before a barrier)."""
         serial = ti.static(self.serial)

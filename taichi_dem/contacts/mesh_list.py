@@ -2,7 +2,7 @@
 within reach, with their contact histories.
 
 Slot ``(i, k)``, ``k < count[i]``, holds a feature (face, edge or vertex:
-:mod:`taichi_dem.mesh_topology`) within ``R_i + skin`` of grain i when the list
+:mod:`taichi_dem.walls.mesh_topology`) within ``R_i + skin`` of grain i when the list
 was built, sorted by feature. The features are found through the mesh's grid of
 triangles (cells sized from the grains): the 27 cells around the grain's cell
 name the triangles near it, and each triangle within reach lends its face,
@@ -19,8 +19,8 @@ import math
 
 import taichi as ti
 
-from ..fields import FieldGroup
-from ..mesh_geometry import N_FEATURES_PER_FACE
+from ..core.field_groups import FieldGroup
+from ..walls.mesh_fields import N_FEATURES_PER_FACE
 from .pool import ContactPool
 
 

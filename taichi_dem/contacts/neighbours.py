@@ -10,12 +10,12 @@ their history. ``lists`` / ``renumbered`` read the lists back and renumber them.
 import numpy as np
 import taichi as ti
 
-from .. import field_io
+from ..core import host_copies
 from .grid import HashGrid
 from .mesh_list import MeshContactList, build_mesh_list
 from .pool import ContactPool
-from ..reorder import permute_pairs
-from ..workers import WHOLE
+from .grain_order import permute_pairs
+from ..core.workers import WHOLE
 
 
 @ti.data_oriented
@@ -128,7 +128,7 @@ class NeighbourList:
 
     def renumbered(self, perm: np.ndarray):
         """Rebuild after the grains were renumbered by ``perm`` (new index k held old
-        ``perm[k]``; see :func:`taichi_dem.reorder.permute_pairs`), histories carried."""
+        ``perm[k]``; see :func:`taichi_dem.contacts.grain_order.permute_pairs`), histories carried."""
         count, partner, history = permute_pairs(*self.lists(), perm)
         meshes = [(c[perm], f[perm], {h: v[perm] for h, v in hist.items()})
                   for c, f, hist in self.mesh_list_arrays()]
@@ -138,7 +138,7 @@ class NeighbourList:
 def _read(holder, name: str) -> tuple:
     names = [h for h in ContactPool.HISTORIES if getattr(holder, h) is not None]
     fields = [holder.count, getattr(holder, name)] + [getattr(holder, h) for h in names]
-    count, slots, *values = field_io.read(fields)
+    count, slots, *values = host_copies.read(fields)
     return count, slots, dict(zip(names, values))
 
 
@@ -153,7 +153,7 @@ def _put_old(holder, count, slots, history, name: str):
         out = np.zeros((a.shape[0], holder.capacity) + a.shape[2:], dtype=a.dtype)
         out[:, :k] = a
         return out
-    field_io.write([(holder.old_count, count), (getattr(holder, name), padded(slots))]
+    host_copies.write([(holder.old_count, count), (getattr(holder, name), padded(slots))]
                    + [(getattr(holder, f"old_{h}"), padded(values)) for h, values in history.items()])
 
 

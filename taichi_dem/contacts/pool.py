@@ -38,8 +38,8 @@ import math
 import numpy as np
 import taichi as ti
 
-from .. import field_io
-from ..fields import FieldGroup
+from ..core import host_copies
+from ..core.field_groups import FieldGroup
 from ..laws import registry
 from .scan import exclusive_scan, n_blocks
 
@@ -134,7 +134,7 @@ class ContactPool:
         """``(count, partner, values)``: the lists, and each slot field of ``names`` as a dense
         ``(N, capacity, ...)`` array (zero past each grain's count), read in one go."""
         names = list(names)
-        count, start, partner, *flat = field_io.read(
+        count, start, partner, *flat = host_copies.read(
             [self.count, self.start, self.partner] + [getattr(self, name) for name in names])
         listed, index = self._dense_index(count, start)
         values = {}
@@ -146,10 +146,10 @@ class ContactPool:
     def set_dense(self, name: str, values: np.ndarray):
         """Write slot field ``name`` from an ``(N, capacity, ...)`` array (the current lists)."""
         field = getattr(self, name)
-        count, start, flat = field_io.read([self.count, self.start, field])
+        count, start, flat = host_copies.read([self.count, self.start, field])
         listed, index = self._dense_index(count, start)
         flat[index[listed]] = np.asarray(values)[listed]
-        field_io.write([(field, flat)])
+        host_copies.write([(field, flat)])
 
     def put_old(self, count: np.ndarray, partner: np.ndarray, history: dict):
         """Dense saved lists (``count`` (N,), ``partner`` (N, K), ``history`` name -> (N, K, ...))
@@ -169,7 +169,7 @@ class ContactPool:
             flat = np.zeros(field.shape + ((3,) if values.ndim == 3 else ()), dtype=values.dtype)
             flat[index] = values[listed]
             pairs.append((field, flat))
-        field_io.write(pairs)
+        host_copies.write(pairs)
 
     # --- device ----------------------------------------------------------------------------
 

@@ -37,14 +37,12 @@ import sys
 import numpy as np
 
 from ..analysis.collision import head_on_start
-from ..material import Effects, Material
+from ..model.material import Effects, Material
 from ..scenes import collision as collision_scene
 from ..scenes import drum as drum_scene
-from ..timestep import contact_time, restitution
+from ..model.timestep import contact_time, restitution
 
-from .lammps_deck import (DATA, GRAINS, SETTLE, check_exportable, command, comment, contacts, drum_box,
-                          granular_model, gravity, material_vars, number, system, variables,
-                          write_data)
+from .lammps_deck import (DATA, GRAINS, SETTLE, check_exportable, command, comment, contacts, drum_box, granular_model, gravity, material_vars, number, system, variables, write_data)
 
 
 # ---------------------------------------------------------------- the drum
@@ -287,7 +285,7 @@ def export(scene: str, options=None, out_dir: str = ".") -> dict:
 
 def add_arguments(p):
     """``SCENE`` (a subcommand per scene, with that scene's options) and ``--out DIR``."""
-    from ..cli import add_options
+    from ..scenes.options import add_options
     scenes = p.add_subparsers(dest="scene", required=True, metavar="SCENE")
     for name, (cls, _) in SCENES.items():
         sub = scenes.add_parser(name, help=f"the {name} scene", conflict_handler="resolve",
@@ -302,7 +300,7 @@ def add_arguments(p):
 def run(args):
     """``taichi-dem export lammps SCENE ...``: the scene's options (refused ones exit 2 with the
     usage), then the files, or the reason there are none (exit 1)."""
-    from ..cli import options_from
+    from ..scenes.options import options_from
     cls, _ = SCENES[args.scene]
     options = options_from(args.export_parser, cls, args)
     try:

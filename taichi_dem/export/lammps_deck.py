@@ -6,7 +6,7 @@ import textwrap
 
 import numpy as np
 
-from ..material import Effects, Material
+from ..model.material import Effects, Material
 
 DATA = "data.grains"   # the data file's name in the output folder
 COLUMN = 16            # a deck command is padded to this width, as in bench/lammps/*.in

@@ -1,2 +1,2 @@
-"""Forces: the contact laws combined (``contact``), applied to grain pairs (``pairs``)
-and to grains on walls (``walls``)."""
+"""Forces: the contact laws combined (``contact``), applied to grain pairs (``pair_loads``),
+to grains on planes and drums (``wall_loads``) and on mesh walls (``mesh_loads``)."""

@@ -4,8 +4,8 @@ It applies the law that the scene's effects choose for each slot (normal,
 tangential, rolling, twisting; :mod:`taichi_dem.laws.registry`), calling each
 law's ``response`` (a ``ti.func`` of the slot's signature) picked at compile
 time; a slot that is off is compiled out. The same code serves a grain pair
-(:mod:`taichi_dem.forces.pairs`) and a grain and a wall surface
-(:mod:`taichi_dem.forces.walls`).
+(:mod:`taichi_dem.forces.pair_loads`) and a grain and a wall surface
+(:mod:`taichi_dem.forces.wall_loads`).
 """
 import taichi as ti
 

@@ -1,7 +1,7 @@
 """Checkpoints: a simulation's ``state_dict`` in one .npz file, written atomically.
 
 The configuration goes in as JSON (key ``config``, with the format name), the
-arrays under their own names (see :mod:`taichi_dem.resume`, which says what is
+arrays under their own names (see :mod:`taichi_dem.engine.state_dict`, which says what is
 kept and why a resumed run follows the uninterrupted one bit for bit).
 """
 import json
@@ -10,6 +10,7 @@ import zipfile
 
 import numpy as np
 
+from ..core.particles import ParticleState
 from .atomic import atomic_path
 
 FORMAT = "taichi_dem checkpoint 1"
@@ -23,24 +24,21 @@ CONFIG_KEYS = ("material", "effects", "dt", "precision", "periodic", "skin", "ca
 _UNREADABLE = (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError)
 
 
-def save(sim, path: str):
-    """Write ``sim`` (built or not yet stepped) to ``path`` (.npz)."""
-    state = sim.state_dict()
+def write(state: dict, path: str):
+    """Write a simulation's ``state_dict`` to ``path`` (.npz)."""
     config = {"format": FORMAT, **state["config"]}
     with atomic_path(path, ".npz") as tmp:
         np.savez(tmp, config=np.array(json.dumps(config)), **state["arrays"])
 
 
-def load(path: str):
-    """A :class:`Simulation` in the state saved at ``path``, ready to step.
+def read(path: str) -> dict:
+    """The ``state_dict`` saved at ``path`` (``Simulation.load`` continues from it).
 
     Raises FileNotFoundError when there is no file at ``path``, and ValueError naming
-    ``path`` when it is not a checkpoint :func:`save` wrote: not an .npz file (a pickle,
+    ``path`` when it is not a checkpoint :func:`write` wrote: not an .npz file (a pickle,
     text, one .npy array), a truncated or damaged one, an .npz of other arrays, or a
     checkpoint that lacks entries this format has.
     """
-    from ..simulation import Simulation
-
     path = os.fspath(path)
     config, data = _read(path)
     missing = [k for k in CONFIG_KEYS if k not in config]
@@ -49,15 +47,13 @@ def load(path: str):
     if missing:
         raise ValueError(f"{path!r} is not a complete {FORMAT!r} file: it lacks "
                          f"{', '.join(map(repr, missing))} (damaged, or not written by Simulation.save)")
-    return Simulation.from_state_dict({"config": config, "arrays": data})
+    return {"config": config, "arrays": data}
 
 
 def _required_arrays(walls: list) -> list:
-    """The arrays :func:`taichi_dem.resume.from_state_dict` reads unconditionally, for a
+    """The arrays :func:`taichi_dem.engine.state_dict.restore` reads unconditionally, for a
     checkpoint with these wall records: the grain fields, the pair lists, and per mesh wall
     its list (histories and the grains' ids are optional: off effects, older files)."""
-    from ..state import ParticleState
-
     meshes = sum(1 for w in walls if isinstance(w, dict) and w.get("type") == "MeshWall")
     return ([f"state_{name}" for name in ParticleState.FIELDS] + ["pool_count", "pool_partner"]
             + [f"mesh{w}_{a}" for w in range(meshes) for a in ("count", "feature")])

@@ -18,7 +18,7 @@ the restitution falls with the impact speed (``1 - e ~ v^(1/5)`` for weak dampin
 no closed form here.
 
 Stability: the tangent stiffness ``2 E* a`` grows with the overlap, so the bound of
-:mod:`taichi_dem.timestep` linearises at the deepest overlap of a head-on impact at
+:mod:`taichi_dem.model.timestep` linearises at the deepest overlap of a head-on impact at
 ``Material.impact_speed``: ``w^2 = 2 E* a_max / m*``, ``c = gamma_hz a_max / m*``, with
 ``a_max = sqrt(R* delta_max)``. Faster impacts than ``impact_speed`` want a smaller dt.
 """

@@ -14,10 +14,10 @@ know about the law, so that nothing spells it a second time:
 * ``response``: a ``ti.func`` with the slot's uniform signature (see :data:`SLOTS`) that
   reads its coefficients from the struct row and calls the law's pure ``ti.func``;
 * ``stability``: its mode ``(w^2 [1/s^2], c [1/s])`` in the two-body linearisation of one
-  contact, for :mod:`taichi_dem.timestep`;
+  contact, for :mod:`taichi_dem.model.timestep`;
 * ``contact_time`` / ``restitution``: closed forms of a head-on collision, where they exist.
 
-This module imports no Taichi and no :mod:`taichi_dem.material`: it is the bottom layer.
+This module imports no Taichi and no :mod:`taichi_dem.model.material`: it is the bottom layer.
 """
 from __future__ import annotations
 

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from ..fill import _frame
-from ..walls import Drum
+from ..walls.plane_and_drum import drum_frame
+from ..walls.plane_and_drum import Drum
 
 
 @dataclasses.dataclass(frozen=True)
@@ -28,7 +28,7 @@ class DrumCamera:
     def along_axis(cls, drum: Drum, gravity=(0.0, 0.0, -9.81), width=800, height=600,
                    fov=40.0, margin=1.12) -> "DrumCamera":
         """Look along ``+axis`` at the drum centre, gravity down the image, drum filling the view."""
-        axis, up, _ = _frame(drum.axis, gravity)
+        axis, up, _ = drum_frame(drum.axis, gravity)
         half = math.tan(math.radians(fov) / 2)
         distance = margin * drum.radius / (half * min(1.0, width / height)) + drum.length / 2
         centre = np.asarray(drum.center, float)
@@ -47,7 +47,7 @@ class DrumCamera:
         view = np.asarray(view, float)
         if view.shape != (3,) or not np.linalg.norm(view) > 0:
             raise ValueError(f"view must be a non-zero 3-vector, got {view.tolist()}")
-        forward, up, right = _frame(view / np.linalg.norm(view), gravity)
+        forward, up, right = drum_frame(view / np.linalg.norm(view), gravity)
         centre, half_box = (lo + hi) / 2, (hi - lo) / 2
         half_up, half_right, half_depth = (float(np.abs(a) @ half_box) for a in (up, right, forward))
         half = math.tan(math.radians(fov) / 2)
@@ -133,7 +133,7 @@ def outline_edges(wall, crease_deg: float = 30.0) -> tuple:
     """Vertex pairs ``(a, b)`` of a mesh wall's outline: its boundary edges and the edges whose
     faces meet at more than ``crease_deg`` (a drum's rims, a lifter's corners; not the flats
     of a triangulated cylinder)."""
-    from ..mesh_topology import topology
+    from ..walls.mesh_topology import topology
     top = topology(np.asarray(wall.vertices) - np.asarray(wall.center), wall.faces)
     start, slot = top["edge_face_start"], top["edge_face_slot"]
     faces_of = np.split(slot // 3, start[1:-1])

@@ -25,16 +25,16 @@ import os
 
 import numpy as np
 
-from .. import timestep
-from ..backend import ARCHS, ensure_initialized, init
-from ..fill import radii
-from ..material import Effects, Material
-from ..mesh_wall import MeshWall
-from ..recorder import Recorder
+from ..model import timestep
+from ..core.backend import ARCHS, ensure_initialized, init
+from .fill import radii
+from ..model.material import Effects, Material
+from ..walls.mesh_wall import MeshWall
+from ..run.recorder import Recorder
 from ..render import COLORINGS, RENDERERS, Camera, make_renderer
-from ..runner import SceneRunner, Stage, steps_per_frame
-from ..simulation import Simulation
-from ..walls import PlaneWall
+from ..run.scene_runner import SceneRunner, Stage, steps_per_frame
+from ..engine.simulation import Simulation
+from ..walls.plane_and_drum import PlaneWall
 from .options import check_choices, finite_positive, option, require
 
 GRAVITY = (0.0, 0.0, -9.81)    # m/s^2; -z is down; the grains run out along +x

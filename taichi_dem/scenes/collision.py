@@ -17,12 +17,12 @@ import math
 import os
 
 from ..analysis.collision import head_on, impact_outcome, wall_impact_scene, wall_restitution
-from ..backend import ensure_initialized
-from ..material import Effects, Material
-from ..recorder import Recorder
+from ..core.backend import ensure_initialized
+from ..model.material import Effects, Material
+from ..run.recorder import Recorder
 from ..render import RENDERERS, Camera, make_renderer
-from ..runner import SceneRunner, Stage
-from ..timestep import contact_time, restitution
+from ..run.scene_runner import SceneRunner, Stage
+from ..model.timestep import contact_time, restitution
 from .options import check_choices, finite_positive, option, require
 
 

@@ -24,18 +24,18 @@ import time
 
 import numpy as np
 
-from .. import timestep
-from ..backend import ARCHS, ensure_initialized, init
-from ..fill import fill_drum, grains_for_fill, radii
-from ..material import Effects, Material
-from ..mesh_files import write_stl
-from ..mesh_shapes import cylinder, drum_with_lifters
-from ..mesh_wall import MeshWall
-from ..drum_recorder import DrumRecorder
+from ..model import timestep
+from ..core.backend import ARCHS, ensure_initialized, init
+from .fill import fill_drum, grains_for_fill, radii
+from ..model.material import Effects, Material
+from ..walls.mesh_files import write_stl
+from ..walls.mesh_shapes import cylinder, drum_with_lifters
+from ..walls.mesh_wall import MeshWall
+from ..run.drum_recorder import DrumRecorder
 from ..render import COLORINGS, RENDERERS, DrumCamera, make_renderer
-from ..runner import SceneRunner, Stage, steps_per_frame
-from ..simulation import Simulation
-from ..walls import Drum
+from ..run.scene_runner import SceneRunner, Stage, steps_per_frame
+from ..engine.simulation import Simulation
+from ..walls.plane_and_drum import Drum
 from .options import check_choices, finite_positive, option, require
 
 GRAVITY = (0.0, 0.0, -9.81)   # m/s^2; -z is down the image

@@ -6,8 +6,10 @@ the Python API, the CLI and their validation cannot drift apart.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
+import typing
 
 
 def option(default, help: str, choices: tuple | None = None):
@@ -44,3 +46,30 @@ def finite_positive(options, *names: str) -> None:
     for name in names:
         v = getattr(options, name)
         require(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, name, "a finite number > 0", v)
+
+
+def add_options(parser: argparse.ArgumentParser, cls) -> None:
+    """One ``--flag`` per field of the options dataclass ``cls``: ``--name-with-dashes``;
+    booleans as ``--x/--no-x``; enumerations with ``choices``."""
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        flag = "--" + f.name.replace("_", "-")
+        text = f.metadata.get("help", "")
+        kind = hints[f.name]
+        if kind is bool:
+            parser.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default,
+                                help=text)
+            continue
+        if kind not in (int, float, str):                      # Optional[X]: the X
+            kind = next(a for a in typing.get_args(kind) if a is not type(None))
+        choices = [c for c in (f.metadata.get("choices") or ()) if c is not None] or None
+        parser.add_argument(flag, dest=f.name, type=kind, default=f.default, choices=choices,
+                            help=f"{text} (default: %(default)s)")
+
+
+def options_from(parser: argparse.ArgumentParser, cls, args: argparse.Namespace):
+    """The options dataclass from parsed arguments; a refused value exits 2 with the usage."""
+    try:
+        return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
+    except OptionError as e:
+        parser.error(f"argument --{e.name.replace('_', '-')}: {e.message}")

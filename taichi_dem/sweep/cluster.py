@@ -13,12 +13,12 @@ import contextlib
 import logging
 import warnings
 
-from ..cpus import usable_cpus
+from ..core.cpus import usable_cpus
 
 
 def usable_cores() -> int:
     """The CPUs this process may use (its affinity mask and cgroup CPU quota), as Taichi's
-    threads count them: :func:`taichi_dem.cpus.usable_cpus`."""
+    threads count them: :func:`taichi_dem.core.cpus.usable_cpus`."""
     return usable_cpus().count
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..bench import positive_int
+from ..core.arguments import positive_int
 
 
 def positive_float(text: str) -> float:

@@ -24,8 +24,8 @@ import os
 import sys
 import typing
 
-from ..bench import accuracy_cases
-from ..material import Material
+from ..scenes import accuracy_case
+from ..model.material import Material
 from ..scenes import collapse, collision, drum
 from ..scenes.options import OptionError
 
@@ -42,7 +42,7 @@ SCENES = {
     "collision": (collision, collision.CollisionOptions, dict(frames=0)),
     "collapse": (collapse, collapse.CollapseOptions, dict(frames=False, movie=False, snapshots=False,
                                                           checkpoint_every=0, quiet=True)),
-    "accuracy": (accuracy_cases, accuracy_cases.AccuracyOptions, {}),     # taichi-dem study's settings
+    "accuracy": (accuracy_case, accuracy_case.AccuracyOptions, {}),     # taichi-dem study's settings
 }
 #: Options the sweep itself sets for each point.
 SET_BY_SWEEP = ("out", "resume")

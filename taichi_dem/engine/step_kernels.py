@@ -1,0 +1,245 @@
+"""The time step: loads, then symplectic Euler, as kernels that run many steps per launch.
+
+One step has two phases over the grains:
+
+1. ``grain_loads(i)``: grain i's pairs (i, j > i), each evaluated once and
+   stored in its slot, plus the walls' loads on i;
+2. ``gather_and_update(i)``: the partners' side of i's pairs read back from
+   their slots, new velocities from the loads, new positions from the new
+   velocities; then the flags: a grain moved ``skin / 2`` since the lists were
+   built (rebuild), or a non-finite state (the lowest such grain is kept).
+
+Two drivers run the phases, with the same arithmetic per grain (so the same
+bits):
+
+* :func:`advance_workers` (CPU): one launch runs up to ``max_steps`` steps
+  with a team of workers (:mod:`taichi_dem.core.workers`); after a step that asks
+  for a rebuild a team of two or more rebuilds the lists together (each its share of every
+  loop of the rebuild, meeting after each), so the launch, and the threads,
+  keep going (one worker stops and the host rebuilds). It stops after a step
+  with a non-finite state, or a rebuild whose lists no longer fit the pool (the
+  host grows it);
+* :func:`advance_queued` and :func:`rebuild_queued` (GPU, Vulkan, Metal): the
+  host queues step launches (two parallel loops each) with a rebuild launch
+  after every few of them, up to ``GPU_QUEUE`` steps, and reads the flags back
+  once per queue (:func:`queue_result`): no host-device sync per step. A step
+  runs only while no flag is up, so after the step that asks for a rebuild the
+  queued steps are no-ops until the next rebuild launch, which rebuilds on the
+  device and lowers the flag: the rebuild comes right after the step that asked,
+  as on the CPU. A non-finite state, or lists that no longer fit the pool, keep
+  their flag up, so the host sees the state of the step that raised it.
+
+Both return ``steps_done * 4 + flags`` (``REBUILD = 1``: lists that no longer fit
+the pool, ``NONFINITE = 2``; -1: the workers' barrier gave up); the queue also
+gives the rebuilds it ran, the workers leave theirs in ``sim._device_rebuilds``.
+"""
+import taichi as ti
+
+from ..contacts.mesh_list import build_mesh_list
+from ..forces.mesh_loads import mesh_loads, moved_off_mesh_lists
+from ..forces.pair_loads import incoming_loads, own_pair_loads
+from ..forces.wall_loads import wall_loads
+from .integrator import positions, velocities
+from ..core.workers import STRIDE, WHOLE
+
+REBUILD = 1
+NONFINITE = 2
+
+
+@ti.func
+def grain_loads(sim: ti.template(), pool: ti.template(), meshes: ti.template(), i, step):
+    """Phase 1 for grain i, ``step`` steps into the launch: its own pairs' loads (stored per
+    slot), the walls' and the mesh walls' (``meshes``: their contact lists)."""
+    c = sim.coef[0]
+    force, torque = own_pair_loads(i, sim.state, pool, sim.periodic, c, sim.effects)
+    if ti.static(sim._wall_set.n_surfaces > 0):
+        f_w, t_w = wall_loads(i, step, sim.state, sim._wall_set, sim.coef, sim.effects)
+        force += f_w
+        torque += t_w
+    if ti.static(sim._meshes.n > 0):
+        f_m, t_m = mesh_loads(i, step, sim.state, sim._meshes, meshes.items, sim.coef, sim.effects)
+        force += f_m
+        torque += t_m
+    sim.state.force[i] = force
+    sim.state.torque[i] = torque
+
+
+@ti.func
+def gather_and_update(sim: ti.template(), pool: ti.template(), meshes: ti.template(), i, step):
+    """Phase 2 for grain i: the partners' loads, symplectic Euler, the flags."""
+    state = sim.state
+    c = sim.coef[0]
+    f_in, t_in = incoming_loads(i, state, pool)
+    force = state.force[i] + f_in
+    torque = state.torque[i] + t_in
+    state.force[i] = force
+    state.torque[i] = torque
+    # velocities from the loads, then positions from the new velocities
+    v, w = velocities(state.velocity[i], state.angular_velocity[i], force, torque, state.inv_mass[i],
+                      state.inv_inertia[i], c, sim.effects.has_gravity)
+    r, angle = positions(state.position[i], state.angle[i], v, w, c.dt)
+    r = sim.periodic.wrap(r)
+    state.velocity[i] = v
+    state.angular_velocity[i] = w
+    state.position[i] = r
+    state.angle[i] = angle
+    # flags: moved skin/2 since the lists were built; a non-finite state
+    moved = sim.periodic.min_image(r - state.position_at_build[i])
+    if moved.norm_sqr() > c.half_skin_sq:
+        sim._rebuild_flag[None] = 1
+    if ti.static(sim._meshes.n > 0):
+        # relative to a mesh, a grain may move a whole skin (the mesh is no moving grain)
+        if moved_off_mesh_lists(i, r, step + 1, state, sim._meshes, meshes.items, 4 * c.half_skin_sq, c.dt):
+            sim._rebuild_flag[None] = 1
+    check = r.sum() + v.sum() + w.sum()
+    if ti.math.isnan(check) or ti.math.isinf(check):
+        ti.atomic_min(sim._bad_grain[None], i)
+
+
+@ti.func
+def _flags(sim: ti.template()):
+    code = 1 if sim._rebuild_flag[None] != 0 else 0     # 1: a rebuild is asked for; 2 (GPU): lists cut
+    if sim._bad_grain[None] < sim.state.n:
+        code |= NONFINITE
+    return code
+
+
+@ti.func
+def lists_fit(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template()):
+    """1 if the lists just rebuilt fit: the pool's rows and slots, and each mesh list; else 0."""
+    fits = 1 if grid.max_needed[None] <= pool.capacity and pool.used[None] <= pool.slots else 0
+    for m in ti.static(range(sim._meshes.n)):
+        if meshes.items[m].max_needed[None] > meshes.items[m].capacity:
+            fits = 0
+    return fits
+
+
+@ti.func
+def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
+                      w, step):
+    """Every worker's share of a rebuild of the pair and mesh lists, ``step`` steps into the
+    launch; 1 if the lists fit (the rebuild flag is then lowered), 0 if the pool or a mesh
+    list must grow (the host does that from the lists saved here)."""
+    team = sim._team
+    if w == 0:
+        grid.go[None] = 1
+        grid.max_needed[None] = 0
+        for m in ti.static(range(sim._meshes.n)):
+            meshes.items[m].max_needed[None] = 0
+    team.sync(w)
+    grid.build_lists(sim.state, pool, pool, True, team, w)
+    for m in ti.static(range(sim._meshes.n)):
+        lst = meshes.items[m]
+        build_mesh_list(m, sim.state, sim._meshes, lst, lst, True, grid.skin[None], step, sim.coef[0].dt,
+                        grid.go, team, w)
+    fits = lists_fit(sim, grid, pool, meshes)
+    # read by every worker before the next write: the flag is next raised after the
+    # next step's first barrier, the counts at the next rebuild
+    if fits == 1 and w == 0:
+        sim._rebuild_flag[None] = 0
+        sim._device_rebuilds[None] += 1
+    return fits
+
+
+@ti.kernel
+def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
+                    max_steps: ti.i32) -> ti.i32:
+    """Up to ``max_steps`` steps on the CPU, rebuilding the lists where a step asks for it;
+    stops after a step that raised a non-finite flag or whose lists no longer fit."""
+    team = sim._team
+    team.start()
+    sim._device_rebuilds[None] = 0
+    for t in range(team.workers * STRIDE):
+        if t % STRIDE == 0:
+            w = t // STRIDE
+            lo, hi = team.span(w, sim.state.n)
+            done = 0
+            running = 1
+            while running:
+                for i in range(lo, hi):
+                    grain_loads(sim, pool, meshes, i, done)
+                team.sync(w)
+                for i in range(lo, hi):
+                    gather_and_update(sim, pool, meshes, i, done)
+                team.sync(w)
+                done += 1
+                # every worker reads the same flags: they were set before the barrier and
+                # are next written after the following one
+                code = _flags(sim)
+                # a team rebuilds in the launch (its threads stay awake); one worker hands the
+                # rebuild to the host, which keeps this kernel, compiled for every scene, small
+                if ti.static(team.workers > 1):
+                    if code == REBUILD:
+                        if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 1:
+                            code = 0
+                if code != 0 or done >= max_steps or team.failed[None] != 0:
+                    running = 0
+            if t == 0:
+                sim._steps_done[None] = done
+    result = sim._steps_done[None] * 4 + _flags(sim)
+    if team.failed[None] != 0:
+        result = -1
+    sim._rebuild_flag[None] = 0
+    return result
+
+
+GPU_QUEUE = 4096          # most steps queued between two read-backs (the counts fit 14 bits)
+GPU_CHECK_MAX = 64        # most steps queued between two rebuild launches
+
+
+@ti.kernel
+def queue_start(sim: ti.template()):
+    """Clear the flags before a queue (a host write since the last may have touched them)."""
+    sim._rebuild_flag[None] = 0
+    sim._bad_grain[None] = sim.state.n
+    sim._steps_done[None] = 0
+    sim._device_rebuilds[None] = 0
+
+
+@ti.kernel
+def advance_queued(sim: ti.template(), pool: ti.template(), meshes: ti.template()):
+    """One step unless a flag is up (GPU); a no-op after a flagged step until the next
+    :func:`rebuild_queued` clears it. No read-back."""
+    for i in range(sim.state.n):
+        # the flags cannot change during this loop: whether the step runs is decided here,
+        # once, so a flag raised during the next loop cannot stop half of its grains
+        runs = _flags(sim) == 0
+        if i == 0:
+            sim._active[None] = 1 if runs else 0
+        if runs:
+            grain_loads(sim, pool, meshes, i, sim._steps_done[None])
+    for i in range(sim.state.n):
+        if sim._active[None] == 1:
+            gather_and_update(sim, pool, meshes, i, sim._steps_done[None])
+    # counted after the loop that reads it (the meshes' angles follow the count)
+    if sim._active[None] == 1:
+        sim._steps_done[None] += 1
+
+
+@ti.kernel
+def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template()):
+    """Rebuild the lists if a queued step asked for it (the steps since were no-ops). When
+    the lists no longer fit the pool, the rebuild flag stays up (the later steps are no-ops),
+    no later launch of the queue rebuilds again (that would save the cut lists over the
+    saved ones), and the host grows the pool from the lists saved here
+    (NeighbourList.rebuild(save_old=False))."""
+    grid.go[None] = 1 if sim._rebuild_flag[None] == 1 and sim._bad_grain[None] >= sim.state.n else 0
+    grid.max_needed[None] = 0
+    grid.build_lists(sim.state, pool, pool, True, WHOLE, 0)
+    for w in ti.static(range(sim._meshes.n)):
+        lst = meshes.items[w]
+        lst.max_needed[None] = 0
+        build_mesh_list(w, sim.state, sim._meshes, lst, lst, True, grid.skin[None], sim._steps_done[None],
+                        sim.coef[0].dt, grid.go, WHOLE, 0)
+    if grid.go[None] == 1:
+        if lists_fit(sim, grid, pool, meshes) == 1:
+            sim._rebuild_flag[None] = 0
+            sim._device_rebuilds[None] += 1
+        else:
+            sim._rebuild_flag[None] = 2          # the lists were cut: the host grows the pool
+
+
+@ti.kernel
+def queue_result(sim: ti.template()) -> ti.i32:
+    """``flags + 4 * steps done + 65536 * rebuilds done`` of the queue (the one read-back)."""
+    return _flags(sim) + 4 * sim._steps_done[None] + 65536 * sim._device_rebuilds[None]

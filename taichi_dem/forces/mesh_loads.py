@@ -1,0 +1,101 @@
+"""Mesh-wall loads: the listed features of every mesh wall on grain i (``mesh_loads``),
+and the rebuild test of the mesh lists (``moved_off_mesh_lists``)."""
+import taichi as ti
+
+from ..walls.plane_and_drum import rigid_velocity
+from .wall_loads import wall_contact
+
+
+@ti.func
+def mesh_loads(i, step, state: ti.template(), meshes: ti.template(), lists: ti.template(),
+               coef: ti.template(), fx: ti.template()):
+    """Force and torque on grain i from every mesh, ``step`` steps into the launch; each
+    listed feature where the grain touches is one contact with its own history."""
+    zero = ti.Vector.zero(state.real, 3)
+    force = zero
+    torque = zero
+    r_i = state.position[i]
+    radius_i = state.radius[i]
+    dt = coef[0].dt
+    for w in ti.static(range(meshes.n)):
+        lst = lists[w]
+        mesh = meshes.meshes[w]
+        c = coef[ti.static(meshes.rows[w])]
+        cos_t, sin_t = meshes.turn(w, step, dt)
+        centre = meshes.to_mesh(w, r_i, cos_t, sin_t)
+        omega = meshes.omega[w]
+        axis = meshes.axis[w]
+        # contacts that end at this step hand their springs on before any load is computed,
+        # so that the contact taking them over (a grain crossing onto the next face) loads
+        # with them at this same step, as on one smooth surface: the test reads only the
+        # slots that hold springs (those that touched at the last step), and the hand-over
+        # (a second pass over the list) runs only when one of them no longer touches
+        if ti.static(lst.has_history):
+            ended = False
+            for k in range(lst.count[i]):
+                if _held(lst, i, k):
+                    delta, _ = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
+                    ended = ended or delta <= 0
+            if ended:
+                hand_over_histories(i, centre, radius_i, mesh, lst)
+        for k in range(lst.count[i]):
+            delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
+            if delta > 0:
+                n = meshes.to_world(w, n_mesh, cos_t, sin_t)
+                v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
+                f, t = wall_contact(i, k, delta, n, v_wall, omega * axis, state, lst, c, fx)
+                force += f
+                torque += t
+    return force, torque
+
+
+@ti.func
+def _held(lst: ti.template(), i, k):
+    """True when slot (i, k) holds a history (it touched at the last step)."""
+    held = False
+    for name in ti.static(lst.kept):
+        value = ti.static(getattr(lst, name))[i, k]
+        if ti.static(name == "theta_tw"):
+            held = held or value != 0
+        else:
+            held = held or value.norm_sqr() > 0
+    return held
+
+
+@ti.func
+def hand_over_histories(i, centre, radius, mesh: ti.template(), lst: ti.template()):
+    """Before the step's contacts: each contact that ended (it holds springs, and its feature
+    no longer touches) hands its springs over to the touching contact whose normal is nearest
+    its own, within 45 degrees (added to that one's, which then loads with them at this
+    step), and is cleared: a grain rolling or resting across from one face to the next keeps
+    its friction and rolling springs, as on one smooth surface, instead of slipping until new
+    ones build."""
+    for k in range(lst.count[i]):
+        delta, _ = mesh.feature_contact(lst.feature[i, k], centre, radius)
+        if delta <= 0 and _held(lst, i, k):
+            n_end = mesh.feature_normal(lst.feature[i, k], centre)
+            best = -1
+            best_cos = ti.cast(0.7071, lst.real)
+            for j in range(lst.count[i]):
+                d_j, n_j = mesh.feature_contact(lst.feature[i, j], centre, radius)
+                if j != k and d_j > 0 and n_j.dot(n_end) > best_cos:
+                    best = j
+                    best_cos = n_j.dot(n_end)
+            for name in ti.static(lst.kept):
+                field = ti.static(getattr(lst, name))
+                if best >= 0:
+                    field[i, best] += field[i, k]
+                field[i, k] *= 0
+
+
+@ti.func
+def moved_off_mesh_lists(i, r, step, state: ti.template(), meshes: ti.template(), lists: ti.template(),
+                         skin_sq, dt):
+    """True when grain i, now at ``r``, has moved ``skin`` or more in a mesh's frame since
+    that mesh's list was built (``step``: steps into the launch of the next step)."""
+    moved = False
+    for w in ti.static(range(meshes.n)):
+        cos_t, sin_t = meshes.turn(w, step, dt)
+        if (meshes.to_mesh(w, r, cos_t, sin_t) - lists[w].at_build[i]).norm_sqr() > skin_sq:
+            moved = True
+    return moved
