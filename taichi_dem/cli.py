@@ -6,7 +6,7 @@
     taichi-dem sweep SPEC.toml       many runs on Dask (local or --scheduler) -> DIR/results.csv
     taichi-dem calibrate SPEC.toml   parameters that match measured drum angles, on the sweep
     taichi-dem study [options]       what accuracy costs in time -> renders/accuracy_study/
-    taichi-dem bench NAME [options]  benchmarks: bed, drum, lammps, startup, profile, sweep
+    taichi-dem bench NAME [options]  benchmarks: bed, drum, lammps, startup, profile, sweep, report
     taichi-dem export lammps SCENE   a scene as a LAMMPS deck and data file, for an MPI cluster
     taichi-dem info                  version, Taichi arch, renderer, threads
 
@@ -34,6 +34,7 @@ BENCHMARKS = {   # bench NAME: (module under taichi_dem.bench, one-line help)
     "startup": ("startup", "time to the first step, cold and warm kernel cache"),
     "profile": ("profile", "each phase of a step timed alone, bed and drum"),
     "sweep": ("sweep_speedup", "a local Dask sweep on 2 workers against 1 worker and one process"),
+    "report": ("report", "run the benchmarks of the docs and write docs/benchmarks.md"),
 }
 
 

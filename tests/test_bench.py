@@ -128,3 +128,39 @@ def test_profile_times_each_phase_of_the_step_it_runs(tmp_path):
     # the step's time is printed to the microsecond: the rate agrees to that rounding
     assert rate == pytest.approx(600 / step_us * 1e6, rel=0.6 / step_us + 1e-3)
     assert "roofline" in out.stdout
+
+
+def test_every_section_of_the_benchmarks_page_is_a_command_the_cli_takes():
+    """docs/benchmarks.md's figures come from its sections' commands: each must parse as
+    `taichi-dem` parses it (a renamed option would leave a figure no command makes), and the
+    page in the repository holds every section, each either run or marked not run."""
+    import os
+
+    from taichi_dem import cli
+    from taichi_dem.bench import report
+    parser = cli.build_parser()
+    for section in report.SECTIONS:
+        args = parser.parse_args(list(section.command))
+        assert args.command == "bench" and args.func is not None, section.name
+    page = os.path.join(os.path.dirname(__file__), "..", "docs", "benchmarks.md")
+    blocks = report.read_sections(page)
+    assert set(blocks) == {s.name for s in report.SECTIONS}
+    for name, block in blocks.items():
+        assert report._command_text(report.BY_NAME[name]) in block, name
+        assert ("*Ran*" in block) != ("*Not run on the current code*" in block), name
+
+
+def test_the_report_keeps_sections_not_rerun_and_says_which_ran_on_changed_code(tmp_path):
+    """A partial rerun replaces only its own sections; each kept one keeps its own *ran* line,
+    and a block marked with uncommitted changes is reported as needing a rerun."""
+    from taichi_dem.bench import report
+    old = {"lammps": "## x\n\n*Ran* 2026-01-01 00:00 UTC on commit `abc1234` with uncommitted changes to "
+                     "taichi_dem/; m; load average 1 before, 1 after; 1.0 min.\n\nTABLE A\n",
+           "drum": "## y\n\nTABLE B\n"}
+    path = tmp_path / "b.md"
+    path.write_text(report.page(old))
+    blocks = report.read_sections(str(path))
+    assert blocks["lammps"] == old["lammps"] and blocks["drum"] == old["drum"]
+    assert "*Not run on the current code*" in blocks["bed"]
+    assert report.changed_since(blocks["lammps"]) == "abc1234 + uncommitted changes: rerun"
+    assert report.changed_since(blocks["drum"]) == "not run"

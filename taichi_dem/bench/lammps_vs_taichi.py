@@ -45,7 +45,7 @@ import numpy as np
 import taichi_dem as td
 from ..analysis.collision import head_on
 from ..analysis.collision import head_on_start
-from ..export.lammps_deck import drum_box, model_vars, write_data
+from ..export.granular_model import drum_box, model_vars, write_data
 from ..scenes import drum as drum_scene
 
 from . import cache_dir, dense_bed

@@ -31,6 +31,7 @@ MOVED_MODULES = {
     "startup_checks": "engine.startup_checks",
     "runner": "run.scene_runner", "recorder": "run.recorder", "drum_recorder": "run.drum_recorder",
     "fill": "scenes.fill", "bench.accuracy_cases": "scenes.accuracy_case",
+    "export.lammps_deck": "export.granular_model",
 }
 
 def _warn(old: str, new: str):

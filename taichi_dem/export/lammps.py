@@ -42,7 +42,7 @@ from ..scenes import collision as collision_scene
 from ..scenes import drum as drum_scene
 from ..model.timestep import contact_time, restitution
 
-from .lammps_deck import (DATA, GRAINS, SETTLE, check_exportable, command, comment, contacts, drum_box, granular_model, gravity, material_vars, number, system, variables, write_data)
+from .granular_model import (DATA, GRAINS, SETTLE, check_exportable, command, comment, contacts, drum_box, granular_model, gravity, material_vars, number, system, variables, write_data)
 
 
 # ---------------------------------------------------------------- the drum
