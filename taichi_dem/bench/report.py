@@ -113,6 +113,9 @@ What accuracy costs (error against time per time step and precision) is the stud
 
 _SECTION = re.compile(r"<!-- section (\S+) -->\n(.*?)<!-- end \1 -->\n", re.S)
 _COMMIT = re.compile(r"commit `([0-9a-f]+)`")
+#: git pathspecs (from the repository's top) of the code a figure depends on: the package, less
+#: this page's own writer, whose layout changes no figure
+_FIGURE_CODE = (":(top)taichi_dem", ":(top,exclude)taichi_dem/bench/report.py")
 
 
 def machine() -> str:
@@ -149,7 +152,7 @@ def commit() -> str:
     head = _git("rev-parse", "--short=10", "HEAD")
     if not head:
         return "unknown (not a git checkout)"
-    dirty = _git("status", "--porcelain", "--", os.path.join(_git("rev-parse", "--show-toplevel"), "taichi_dem"))
+    dirty = _git("status", "--porcelain", "--", *_FIGURE_CODE)
     return f"`{head}`" + (" with uncommitted changes to taichi_dem/" if dirty else "")
 
 
@@ -181,7 +184,8 @@ def run_section(section: Section) -> str:
     parts = [f"## {section.title}", "", section.what, ""]
     if section.peer:
         parts += [section.peer, ""]
-    parts += ["```bash", _command_text(section), "```", "", ran, "", out.stdout.strip(), ""]
+    printed = "\n".join(line for line in out.stdout.strip().splitlines() if not line.startswith("[Taichi]"))
+    parts += ["```bash", _command_text(section), "```", "", ran, "", printed, ""]
     return "\n".join(parts)
 
 
@@ -206,7 +210,7 @@ def page(blocks: dict) -> str:
 
 
 def changed_since(block: str) -> str:
-    """Whether the package changed since the commit a block ran on (git diff of taichi_dem/)."""
+    """Whether the package changed since the commit a block ran on (``git diff`` of taichi_dem/)."""
     m = _COMMIT.search(block)
     if not m:
         return "not run"
@@ -215,7 +219,7 @@ def changed_since(block: str) -> str:
     top = _git("rev-parse", "--show-toplevel")
     if not top:
         return f"{m.group(1)} (no git checkout to compare)"
-    diff = subprocess.run(["git", "diff", "--quiet", m.group(1), "HEAD", "--", "taichi_dem"], cwd=top)
+    diff = subprocess.run(["git", "diff", "--quiet", m.group(1), "HEAD", "--", *_FIGURE_CODE], cwd=top)
     return f"{m.group(1)}: " + ("the code is the same" if diff.returncode == 0 else "the code changed since: rerun")
 
 
