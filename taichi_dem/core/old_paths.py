@@ -59,11 +59,9 @@ class _OldPathFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return None
 
     def exec_module(self, alias: types.ModuleType):
-        old = alias.__name__[len(PACKAGE) + 1:]
-        real = module(old)
-        sys.modules[alias.__name__] = real          # later imports get the real module at once
-        alias.__dict__.update({k: v for k, v in real.__dict__.items() if not k.startswith("__")})
-        alias.__getattr__ = lambda name: getattr(real, name)
+        # the import system returns what sys.modules holds after this: the real module, so the
+        # placeholder ``alias`` is dropped and later imports get the real module at once
+        sys.modules[alias.__name__] = module(alias.__name__[len(PACKAGE) + 1:])
 
 
 def install():
