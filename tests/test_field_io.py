@@ -76,17 +76,59 @@ def test_a_field_read_twice_gives_two_arrays(fields):
     assert second[0] == 0.0
 
 
+def _launches(monkeypatch):
+    """The ``(layout, flat)`` of every copy launch from here on."""
+    calls, copy = [], host_copies._copy
+
+    def spy(layout, flat, offsets, cells, into_fields):
+        calls.append((layout, flat))
+        copy(layout, flat, offsets, cells, into_fields)
+    monkeypatch.setattr(host_copies, "_copy", spy)
+    return calls
+
+
 def test_fields_that_overfill_one_flat_array_go_to_a_second(fields, monkeypatch):
     monkeypatch.setattr(host_copies, "MAX_FLAT", 50)        # 7 + 45 f64 values need two arrays
     pair = [fields["f64"], fields["f64 vector rows"]]
-    assert len(host_copies._layouts([(f,) for f in pair])[0]) == 2
+    calls = _launches(monkeypatch)
     rows = np.arange(45.0).reshape(3, 5, 3)
     host_copies.write([(pair[0], np.arange(7.0)), (pair[1], rows)])
+    assert [flat.size for _, flat in calls] == [7, 45]
     f64, back = host_copies.read(pair)
     assert np.array_equal(f64, np.arange(7.0)) and np.array_equal(back, rows)
     monkeypatch.setattr(host_copies, "MAX_FLAT", 40)        # one field past what an array indexes
     with pytest.raises(ValueError, match="45 elements"):
         host_copies.read([pair[1]])
+
+
+def test_any_subset_of_a_group_either_way_goes_through_one_kernel_per_element_type(fields, monkeypatch):
+    """A group's copy kernel of an element type holds all its fields of that type (the struct's
+    members included), whichever a call copies and in either direction: one compile each."""
+    calls = _launches(monkeypatch)
+    host_copies.write([(fields["f64"], np.arange(7.0))])
+    host_copies.read([fields["f64 vector rows"], fields["struct"]])
+    host_copies.write([(fields["struct"], {"point": np.ones((2, 3)), "radius": np.ones(2)}),
+                       (fields["i32 rows"], np.ones((3, 5)))])
+    layouts = {}
+    for layout, flat in calls:
+        layouts.setdefault(flat.dtype, set()).add(id(layout))
+    assert {dtype: len(ids) for dtype, ids in layouts.items()} == {
+        np.dtype(np.float64): 1, np.dtype(np.float32): 1, np.dtype(np.int32): 1}
+    f64_layout = next(layout for layout, flat in calls if flat.dtype == np.float64)
+    held = {id(field) for _, members in f64_layout for field, _, _ in members}
+    expected = {id(fields["f64"]), id(fields["f64 vector rows"]), id(fields["struct"].get_member_field("point"))}
+    assert held == expected
+    # what each call copied, and nothing else
+    assert np.array_equal(fields["f64"].to_numpy(), np.arange(7.0))
+    assert np.array_equal(fields["f64 vector rows"].to_numpy(), np.zeros((3, 5, 3)))
+    assert np.array_equal(fields["struct"].to_numpy()["point"], np.ones((2, 3)))
+
+
+def test_fields_outside_a_group_are_copied_too():
+    loose = ti.Vector.field(2, ti.f64, shape=4)
+    host_copies.write([(loose, np.arange(8.0).reshape(4, 2))])
+    (back,) = host_copies.read([loose])
+    assert np.array_equal(back, np.arange(8.0).reshape(4, 2))
 
 
 def test_a_group_counts_the_bytes_of_the_fields_it_declares():

@@ -12,6 +12,8 @@ import numpy as np
 import taichi as ti
 from taichi.lang.util import to_numpy_type
 
+from . import host_copies
+
 _AXES = {1: ti.i, 2: ti.ij, 3: ti.ijk}
 
 
@@ -21,6 +23,7 @@ class FieldGroup:
     def __init__(self):
         self._builder = ti.FieldsBuilder()
         self._tree = None
+        self._fields = []
         self.nbytes = 0        # memory of the fields declared [bytes]
 
     def _place(self, field, shape, dtypes):
@@ -30,6 +33,7 @@ class FieldGroup:
             self._builder.dense(_AXES[len(shape)], shape).place(field)
         else:
             self._builder.place(field)
+        self._fields.append(field)
         return field
 
     def scalar(self, dtype, shape=()):
@@ -46,10 +50,12 @@ class FieldGroup:
 
     def finalize(self):
         self._tree = self._builder.finalize()
+        host_copies.register_tree(self._fields)     # one copy kernel per element type of the tree
         return self
 
     def destroy(self):
         if self._tree is not None:
+            host_copies.unregister_tree(self._fields)
             self._tree.destroy()
             self._tree = None
 

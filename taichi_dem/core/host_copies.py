@@ -1,18 +1,29 @@
-"""Host copies of many fields in one kernel launch per element type.
+"""Host copies of many fields in one kernel launch per field tree and element type.
 
 Taichi's ``field.from_numpy`` / ``to_numpy`` compile a kernel for every field
 they touch (and a struct field's, one per member): some 40-60 ms each on first
 use, and every new simulation has new fields. Here :func:`write` and
-:func:`read` copy a whole set of fields through one flat array of their element
-type, with one kernel for the set, so building, checkpointing or re-sorting a
-simulation compiles a handful of kernels, not dozens. The copies are exact: the
-flat array has each field's own element type.
+:func:`read` copy a set of fields through one flat array of their element type.
+
+The copy kernel of a :class:`~taichi_dem.core.field_groups.FieldGroup`'s tree
+holds every copyable field of the tree of that element type; which of them a
+call copies, where in the flat array each goes, and the direction are the
+kernel's run-time arguments. So reading or writing any subset of a tree, either
+way, reuses one compiled kernel per element type: a simulation compiles about
+one per tree, not one per set of fields and direction (building, checkpointing
+and re-sorting a simulation touch a dozen such sets). Fields outside a group get
+a kernel of their own per set. The copies are exact: the flat array has each
+field's own element type.
 """
+import weakref
+
 import numpy as np
 import taichi as ti
 from taichi.lang.matrix import MatrixField
 from taichi.lang.struct import StructField
 from taichi.lang.util import to_numpy_type
+
+MAX_FLAT = 2**31 - 1      # elements of one flat array: Taichi indexes arrays with i32
 
 
 @ti.func
@@ -27,24 +38,30 @@ def _index(cell, shape: ti.template()):
 
 
 @ti.kernel
-def _copy(layout: ti.template(), flat: ti.types.ndarray(), into_fields: ti.template()):
-    # one loop per shape, over the fields of that shape; flat[offset + cell * width + c]
-    # is component c of the field's row-major cell number ``cell``
+def _copy(layout: ti.template(), flat: ti.types.ndarray(), offsets: ti.types.ndarray(),
+          cells: ti.types.ndarray(), into_fields: ti.i32):
+    # one loop per shape (cells[g] of them: 0 where no field of that shape is copied), over
+    # the fields of that shape; member k is copied where offsets[k] >= 0, and
+    # flat[offsets[k] + cell * width + c] is component c of its row-major cell number ``cell``
     for g in ti.static(range(len(layout))):
         shape, members = ti.static(layout[g])
-        for cell in range(ti.static(int(np.prod(shape, dtype=np.int64)))):
+        for cell in range(cells[g]):
             index = _index(cell, shape)
-            for field, offset, width in ti.static(members):
-                if ti.static(width == 1 and into_fields):
-                    field[index] = flat[offset + cell]
-                elif ti.static(width == 1):
-                    flat[offset + cell] = field[index]
-                else:
+            for field, k, width in ti.static(members):
+                offset = offsets[k]
+                if offset >= 0:
                     for c in ti.static(range(width)):
-                        if ti.static(into_fields):
-                            field[index][c] = flat[offset + cell * width + c]
+                        at = offset + cell * width + c
+                        if into_fields != 0:
+                            if ti.static(width == 1):
+                                field[index] = flat[at]
+                            else:
+                                field[index][c] = flat[at]
                         else:
-                            flat[offset + cell * width + c] = field[index][c]
+                            if ti.static(width == 1):
+                                flat[at] = field[index]
+                            else:
+                                flat[at] = field[index][c]
 
 
 def _members(field):
@@ -64,56 +81,119 @@ def _width(field) -> int:
     return 1
 
 
-MAX_FLAT = 2**31 - 1      # elements of one flat array: Taichi indexes arrays with i32
+def _copyable(field) -> bool:
+    return len(field.shape) > 0 and (not isinstance(field, MatrixField) or field.ndim == 1)
 
 
-def _layouts(leaves):
-    """The flat arrays a copy of ``leaves`` needs: per array, its element type, the kernel's
-    layout (per shape, its fields with their offset in the array and their width) and its
-    size; and per field (by id), ``(array number, offset, width, shape)``. A field type's
-    fields share one array while they fit in :data:`MAX_FLAT` elements."""
-    flats, where, open_flat = [], {}, {}
+class _Table:
+    """The fields of one element type that one copy kernel holds: its ``layout`` (per shape,
+    its fields with their member number and width) and, per field (by id), ``(k, width,
+    shape, cells)``; ``cells`` counts the field's elements."""
+
+    def __init__(self, dtype, fields):
+        self.dtype = dtype
+        shapes, self.where = {}, {}
+        for field in fields:
+            width, shape = _width(field), tuple(field.shape)
+            cells = int(np.prod(shape, dtype=np.int64)) * width
+            k = len(self.where)
+            shapes.setdefault(shape, []).append((field, k, width))
+            self.where[id(field)] = (k, width, shape, cells)
+        self.shapes = tuple(shapes)
+        self.layout = tuple((shape, tuple(members)) for shape, members in shapes.items())
+
+    def launches(self, leaves):
+        """``(offsets, cells, size, placed)`` per launch that copies ``leaves`` (fields of
+        this table, each once): a launch's fields fill at most :data:`MAX_FLAT` elements;
+        ``placed``: per field, its offset in that launch's flat array."""
+        out, offsets, placed, size = [], None, {}, 0
+        for field in leaves:
+            k, width, shape, count = self.where[id(field)]
+            if count > MAX_FLAT:
+                raise ValueError(f"a field of {count} elements is more than one copy can index ({MAX_FLAT})")
+            if offsets is None or size + count > MAX_FLAT:
+                if offsets is not None:
+                    out.append(self._launch(offsets, size, placed))
+                offsets, placed, size = np.full(len(self.where), -1, np.int32), {}, 0
+            offsets[k] = size
+            placed[id(field)] = size
+            size += count
+        if offsets is not None:
+            out.append(self._launch(offsets, size, placed))
+        return out
+
+    def _launch(self, offsets, size, placed):
+        cells = np.zeros(max(len(self.shapes), 1), np.int32)
+        for g, (shape, members) in enumerate(self.layout):
+            if any(offsets[k] >= 0 for _, k, _ in members):
+                cells[g] = int(np.prod(shape, dtype=np.int64))
+        return offsets, cells, size, placed
+
+
+_TREES = {}       # id(field) -> (weak reference to the field, {dtype: _Table}) of a registered tree
+
+
+def _dtype(field):
+    return np.dtype(to_numpy_type(field.dtype))
+
+
+def register_tree(fields):
+    """Give the copyable fields of one field tree (struct fields by member) their tree's copy
+    kernels, one per element type (:class:`~taichi_dem.core.field_groups.FieldGroup` calls
+    this when it is finalised, and :func:`unregister_tree` when it is destroyed)."""
+    leaves = [leaf for field in fields for leaf, _ in _members(field) if _copyable(leaf)]
+    by_type = {}
     for leaf in leaves:
-        field = leaf[0]
-        if id(field) in where:
-            continue
-        dtype = np.dtype(to_numpy_type(field.dtype))
-        width, shape = _width(field), tuple(field.shape)
-        cells = int(np.prod(shape, dtype=np.int64)) * width
-        if cells > MAX_FLAT:
-            raise ValueError(f"a field of {cells} elements is more than one copy can index ({MAX_FLAT})")
-        k = open_flat.get(dtype)
-        if k is None or flats[k][2] + cells > MAX_FLAT:
-            k = open_flat[dtype] = len(flats)
-            flats.append((dtype, {}, 0))
-        _, shapes, size = flats[k]
-        shapes.setdefault(shape, []).append((field, size, width))
-        where[id(field)] = (k, size, width, shape)
-        flats[k] = (dtype, shapes, size + cells)
-    layouts = [(dtype, tuple((shape, tuple(members)) for shape, members in shapes.items()), size)
-               for dtype, shapes, size in flats]
-    return layouts, where
+        by_type.setdefault(_dtype(leaf), []).append(leaf)
+    tables = {dtype: _Table(dtype, group) for dtype, group in by_type.items()}
+    for leaf in leaves:
+        _TREES[id(leaf)] = (weakref.ref(leaf), tables)
+
+
+def unregister_tree(fields):
+    for field in fields:
+        for leaf, _ in _members(field):
+            _TREES.pop(id(leaf), None)
+
+
+def _tables(leaves):
+    """Per table, the distinct leaves it copies: a registered tree's tables where a leaf has
+    one, else one table per element type for the leaves without."""
+    grouped, loose = {}, {}
+    for leaf in leaves:
+        entry = _TREES.get(id(leaf))
+        if entry is not None and entry[0]() is leaf:
+            table = entry[1][_dtype(leaf)]
+            grouped.setdefault(id(table), (table, {}))[1].setdefault(id(leaf), leaf)
+        else:
+            loose.setdefault(_dtype(leaf), {}).setdefault(id(leaf), leaf)
+    out = [(table, list(members.values())) for table, members in grouped.values()]
+    out += [(_Table(dtype, list(members.values())), list(members.values())) for dtype, members in loose.items()]
+    return out
 
 
 def write(pairs):
     """Copy each ``(field, values)`` of ``pairs`` into its field (a struct field's values: a
     dict by member name). Values are cast to the field's element type, as
     ``from_numpy`` does."""
+    values = {}
     leaves = []
-    for field, values in pairs:
+    for field, given in pairs:
         for leaf, key in _members(field):
-            array = np.asarray(values[key] if key is not None else values)
+            array = np.asarray(given[key] if key is not None else given)
             expected = tuple(leaf.shape) + ((_width(leaf),) if _width(leaf) > 1 else ())
             if array.shape != expected:
                 raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
-            leaves.append((leaf, array))
-    layouts, where = _layouts(leaves)
-    flats = [np.zeros(size, dtype) for dtype, _, size in layouts]
-    for leaf, array in leaves:
-        k, offset, _, _ = where[id(leaf)]
-        flats[k][offset:offset + array.size] = array.reshape(-1)
-    for (_, layout, _), flat in zip(layouts, flats):
-        _copy(layout, flat, True)
+            values[id(leaf)] = array         # a field given twice: the last values
+            leaves.append(leaf)
+    for table, members in _tables(leaves):
+        for offsets, cells, size, placed in table.launches(members):
+            flat = np.zeros(size, table.dtype)
+            for leaf in members:
+                if id(leaf) in placed:
+                    array = values[id(leaf)]
+                    flat[placed[id(leaf)]:placed[id(leaf)] + array.size] = array.reshape(-1)
+            _copy(table.layout, flat, offsets, cells, 1)
 
 
 def read(fields) -> list:
@@ -121,17 +201,22 @@ def read(fields) -> list:
     its own array."""
     fields = list(fields)
     leaves = [(leaf, i, key) for i, field in enumerate(fields) for leaf, key in _members(field)]
-    layouts, where = _layouts(leaves)
-    flats = []
-    for dtype, layout, size in layouts:
-        flats.append(np.zeros(size, dtype))
-        _copy(layout, flats[-1], False)
+    for leaf, _, _ in leaves:
+        _width(leaf)
+    arrays = {}
+    for table, members in _tables(leaf for leaf, _, _ in leaves):
+        for offsets, cells, size, placed in table.launches(members):
+            flat = np.zeros(size, table.dtype)
+            _copy(table.layout, flat, offsets, cells, 0)
+            for leaf in members:
+                if id(leaf) in placed:
+                    _, width, shape, count = table.where[id(leaf)]
+                    start = placed[id(leaf)]
+                    arrays[id(leaf)] = flat[start:start + count].reshape(shape + ((width,) if width > 1 else ()))
     out = [{} if isinstance(f, StructField) else None for f in fields]
     given = set()
     for leaf, i, key in leaves:
-        k, offset, width, shape = where[id(leaf)]
-        count = int(np.prod(shape, dtype=np.int64)) * width
-        array = flats[k][offset:offset + count].reshape(shape + ((width,) if width > 1 else ()))
+        array = arrays[id(leaf)]
         if id(leaf) in given:
             array = array.copy()          # a field asked for twice: two arrays
         given.add(id(leaf))
