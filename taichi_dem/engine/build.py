@@ -10,6 +10,7 @@ import numpy as np
 import taichi as ti
 
 from ..core import backend
+from . import host_stepper
 from ..contacts import grain_order
 from ..model import timestep
 from ..core.backend import serial_below
@@ -88,6 +89,6 @@ def build_fields(sim):
                                   sim.contacts_per_grain, sim._serial, meshes=sim._meshes,
                                   coef=sim.coef, slots=sim._pool_slots)
     sim._built = True
-    sim.contacts.rebuild(save_old=True)
+    host_stepper.first_lists(sim)
     if not sim._resuming:
         warn_initial_overlaps(sim.pool, sim.state.to_numpy(), sim.periodic, ids=sim._ids)

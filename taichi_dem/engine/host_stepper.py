@@ -31,11 +31,7 @@ def step(sim, n: int):
         if sim._resort_every:  # stop at the next multiple of sort_every, whatever the rebuilds
             batch = min(batch, sim._resort_every - sim.steps % sim._resort_every)
         if sim._on_cpu:
-            code = step_kernels.advance_workers(sim, sim.contacts.grid, sim.pool, sim.contacts.mesh_lists, batch)
-            if code < 0:
-                raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
-                                   "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
-            sim.contacts.rebuilds += int(sim._device_rebuilds[None])
+            code = advance_workers(sim, batch)
         else:
             code = advance_queued(sim, batch)
         done = code >> 2
@@ -54,6 +50,29 @@ def step(sim, n: int):
                 sim.contacts.rebuild(save_old=asked)
         if sort_due:
             sim._sort()
+
+
+def advance_workers(sim, batch: int, rebuild_first: bool = False) -> int:
+    """One launch of the CPU workers: up to ``batch`` steps (after a rebuild of the lists,
+    if ``rebuild_first``); the kernel's code (steps done * 4 + flags)."""
+    code = step_kernels.advance_workers(sim, sim.contacts.grid, sim.pool, sim.contacts.mesh_lists, batch,
+                                        int(rebuild_first))
+    if code < 0:
+        raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
+                           "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
+    sim.contacts.rebuilds += int(sim._device_rebuilds[None])
+    return code
+
+
+def first_lists(sim):
+    """Build the first neighbour lists: a CPU team does it in a launch of its step kernel, with
+    no steps (it rebuilds in its launches anyway, so no rebuild kernel is compiled for it); one
+    worker, or a GPU, on the host. Lists that outgrow the pool are grown on the host."""
+    if sim._on_cpu and sim._team.workers > 1:
+        if advance_workers(sim, 0, rebuild_first=True) & step_kernels.REBUILD:
+            sim.contacts.rebuild(save_old=False)      # from the lists saved in the launch
+    else:
+        sim.contacts.rebuild(save_old=True)
 
 
 def advance_queued(sim, batch: int) -> int:

@@ -154,9 +154,11 @@ def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template
 
 @ti.kernel
 def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
-                    max_steps: ti.i32) -> ti.i32:
+                    max_steps: ti.i32, rebuild_first: ti.i32) -> ti.i32:
     """Up to ``max_steps`` steps on the CPU, rebuilding the lists where a step asks for it;
-    stops after a step that raised a non-finite flag or whose lists no longer fit."""
+    stops after a step that raised a non-finite flag or whose lists no longer fit.
+    ``rebuild_first`` (a team only): rebuild the lists before the first step (and
+    ``max_steps = 0``: only that), so the first lists need no rebuild kernel of their own."""
     team = sim._team
     team.start()
     sim._device_rebuilds[None] = 0
@@ -166,26 +168,40 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
             lo, hi = team.span(w, sim.state.n)
             done = 0
             running = 1
+            pending = 0          # a team: rebuild the lists before the next step
+            if ti.static(team.workers > 1):
+                pending = rebuild_first
             while running:
-                plane_turns, mesh_turns = wall_turns(sim, done)
-                _, next_mesh_turns = wall_turns(sim, done + 1)
-                for i in range(lo, hi):
-                    grain_loads(sim, pool, meshes, i, plane_turns, mesh_turns)
-                team.sync(w)
-                for i in range(lo, hi):
-                    gather_and_update(sim, pool, meshes, i, next_mesh_turns)
-                team.sync(w)
-                done += 1
-                # every worker reads the same flags: they were set before the barrier and
-                # are next written after the following one
-                code = _flags(sim)
-                # a team rebuilds in the launch (its threads stay awake); one worker hands the
-                # rebuild to the host, which keeps this kernel, compiled for every scene, small
+                # a team rebuilds in the launch (its threads stay awake), at this one place of the
+                # kernel; one worker hands the rebuild to the host, which keeps this kernel,
+                # compiled for every scene, small
                 if ti.static(team.workers > 1):
-                    if code == REBUILD:
-                        if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 1:
+                    if pending != 0:
+                        pending = 0
+                        if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 0:
+                            running = 0
+                            if w == 0:
+                                sim._rebuild_flag[None] = 1     # up: the host grows the pool
+                if running == 1 and done < max_steps:
+                    plane_turns, mesh_turns = wall_turns(sim, done)
+                    _, next_mesh_turns = wall_turns(sim, done + 1)
+                    for i in range(lo, hi):
+                        grain_loads(sim, pool, meshes, i, plane_turns, mesh_turns)
+                    team.sync(w)
+                    for i in range(lo, hi):
+                        gather_and_update(sim, pool, meshes, i, next_mesh_turns)
+                    team.sync(w)
+                    done += 1
+                    # every worker reads the same flags: they were set before the barrier and
+                    # are next written after the following one
+                    code = _flags(sim)
+                    if ti.static(team.workers > 1):
+                        if code == REBUILD:
+                            pending = 1          # done at the top of the loop, before any return
                             code = 0
-                if code != 0 or done >= max_steps or team.failed[None] != 0:
+                    if code != 0 or team.failed[None] != 0 or (done >= max_steps and pending == 0):
+                        running = 0
+                else:
                     running = 0
             if t == 0:
                 sim._steps_done[None] = done
