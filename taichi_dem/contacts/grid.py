@@ -24,6 +24,7 @@ import taichi as ti
 from ..core.field_groups import FieldGroup
 from ..core.workers import WHOLE
 from ..core.cell_hash import hash_cell
+from .pool import at_run_time, may_save
 from .scan import SCAN_BLOCK, exclusive_scan
 
 
@@ -121,12 +122,16 @@ class HashGrid:
         each loop and meets the others after it (a rebuild inside the CPU step launch).
         ``max_needed`` must be zeroed before (by one worker, before a barrier)."""
         serial = ti.static(self.serial)
-        # 1. keep the previous lists and their history
-        if ti.static(save_old):
+        # 1. keep the previous lists and their history (``save_old``: True, False, or a run-time
+        #    0 / 1, as a rebuild inside the CPU step launch gets it)
+        if ti.static(may_save(save_old)):
+            save = 1
+            if ti.static(at_run_time(save_old)):
+                save = save_old
             lo_s, hi_s = plan.span(w, self.n)
             ti.loop_config(serialize=serial)
             for i in range(lo_s, hi_s):
-                if self.go[None] == 1:
+                if self.go[None] == 1 and save != 0:
                     pool.save_lists(i)
         # 2. count grains per bucket
         lo_b, hi_b = plan.span(w, self.n_buckets)

@@ -47,14 +47,25 @@ class NeighbourList:
         self.mesh_lists = MeshLists(MeshContactList(state.n, mesh_capacity, state.real, effects)
                                     for _ in range(n_meshes))
         self.rebuilds = 0
+        # set by the engine for a CPU team: ``launch_rebuild(save_old)`` rebuilds the lists in a
+        # launch of the step kernel, which holds the rebuild anyway (no rebuild kernel compiled
+        # for it); False if they outgrew the pool
+        self.launch_rebuild = None
 
     def destroy(self):
         self.pool.destroy()
         self.grid.destroy()
         self.mesh_lists.destroy()
 
-    def rebuild(self, save_old: bool = True):
-        """Rebuild the partner lists, growing the pool until every grain's list fits."""
+    def rebuild(self, save_old: bool = True, in_launch: bool = True):
+        """Rebuild the partner lists, growing the pool until every grain's list fits
+        (``save_old``: save the lists and their history first, else carry the history of the
+        lists in the "previous build" buffers). With ``in_launch``, a :attr:`launch_rebuild`
+        does it when it is set; the pool is grown here if the lists outgrew it."""
+        if in_launch and self.launch_rebuild is not None:
+            if self.launch_rebuild(save_old):
+                return
+            save_old = False            # the lists to carry are in the "previous build" buffers
         source = self.pool          # holds the previous lists and their history
         needed = self.grid.build(self.state, source, source, save_old)
         while not self.pool.fits(needed):

@@ -44,6 +44,17 @@ from ..laws import registry
 from .scan import exclusive_scan, n_blocks
 
 
+def may_save(save_old) -> bool:
+    """Whether a rebuild given ``save_old`` (True, False, or a run-time 0 / 1) may save the
+    lists: decided when the kernel is compiled."""
+    return save_old is not False
+
+
+def at_run_time(save_old) -> bool:
+    """Whether ``save_old`` is a run-time value (not True or False)."""
+    return not isinstance(save_old, bool)
+
+
 @ti.data_oriented
 class ContactPool:
     """Half lists of at most ``capacity`` partners per grain, ``slots`` pairs in all."""

@@ -88,7 +88,9 @@ def build_fields(sim):
     sim.contacts = NeighbourList(sim.state, sim.periodic, sim.effects, cell_size, sim.skin,
                                   sim.contacts_per_grain, sim._serial, meshes=sim._meshes,
                                   coef=sim.coef, slots=sim._pool_slots)
+    if sim._on_cpu and workers > 1:
+        sim.contacts.launch_rebuild = host_stepper.launch_rebuild_of(sim)
     sim._built = True
-    host_stepper.first_lists(sim)
+    sim.contacts.rebuild(save_old=True)
     if not sim._resuming:
         warn_initial_overlaps(sim.pool, sim.state.to_numpy(), sim.periodic, ids=sim._ids)

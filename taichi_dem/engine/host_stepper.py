@@ -10,6 +10,8 @@ writes the turning walls' motion for the next launch, re-sorts the grains every
 ``sort_every`` steps, grows the neighbour lists, and stops the run with
 :class:`NonFiniteStateError` naming the first bad grain.
 """
+import weakref
+
 import numpy as np
 
 from . import step_kernels
@@ -47,16 +49,17 @@ def step(sim, n: int):
             # the lists saved before that rebuild, before a re-sort reads them
             asked = sim._on_cpu and sim._team.workers == 1
             if not (asked and sort_due):
-                sim.contacts.rebuild(save_old=asked)
+                sim.contacts.rebuild(save_old=asked, in_launch=False)
         if sort_due:
             sim._sort()
 
 
-def advance_workers(sim, batch: int, rebuild_first: bool = False) -> int:
-    """One launch of the CPU workers: up to ``batch`` steps (after a rebuild of the lists,
-    if ``rebuild_first``); the kernel's code (steps done * 4 + flags)."""
+def advance_workers(sim, batch: int, rebuild_first: int = 0) -> int:
+    """One launch of the CPU workers: up to ``batch`` steps, after a rebuild of the lists if
+    ``rebuild_first`` (``step_kernels.SAVING`` / ``FROM_SAVED``); the kernel's code (steps done
+    * 4 + flags)."""
     code = step_kernels.advance_workers(sim, sim.contacts.grid, sim.pool, sim.contacts.mesh_lists, batch,
-                                        int(rebuild_first))
+                                        rebuild_first)
     if code < 0:
         raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
                            "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
@@ -64,15 +67,15 @@ def advance_workers(sim, batch: int, rebuild_first: bool = False) -> int:
     return code
 
 
-def first_lists(sim):
-    """Build the first neighbour lists: a CPU team does it in a launch of its step kernel, with
-    no steps (it rebuilds in its launches anyway, so no rebuild kernel is compiled for it); one
-    worker, or a GPU, on the host. Lists that outgrow the pool are grown on the host."""
-    if sim._on_cpu and sim._team.workers > 1:
-        if advance_workers(sim, 0, rebuild_first=True) & step_kernels.REBUILD:
-            sim.contacts.rebuild(save_old=False)      # from the lists saved in the launch
-    else:
-        sim.contacts.rebuild(save_old=True)
+def launch_rebuild_of(sim):
+    """``NeighbourList.launch_rebuild`` for ``sim``'s CPU team: a launch of the step kernel that
+    only rebuilds (the first lists, a re-sort's, a resumed run's); True if the lists fit."""
+    ref = weakref.ref(sim)
+
+    def rebuild(save_old: bool) -> bool:
+        mode = step_kernels.SAVING if save_old else step_kernels.FROM_SAVED
+        return not advance_workers(ref(), 0, mode) & step_kernels.REBUILD
+    return rebuild
 
 
 def advance_queued(sim, batch: int) -> int:

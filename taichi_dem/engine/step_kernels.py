@@ -44,6 +44,8 @@ from ..core.workers import STRIDE, WHOLE
 
 REBUILD = 1
 NONFINITE = 2
+SAVING = 1          # advance_workers' rebuild_first: save the lists, then rebuild
+FROM_SAVED = 2      # rebuild from the lists in the "previous build" buffers
 
 
 @ti.func
@@ -127,10 +129,11 @@ def lists_fit(sim: ti.template(), grid: ti.template(), pool: ti.template(), mesh
 
 @ti.func
 def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
-                      w, step):
+                      w, step, save_old):
     """Every worker's share of a rebuild of the pair and mesh lists, ``step`` steps into the
-    launch; 1 if the lists fit (the rebuild flag is then lowered), 0 if the pool or a mesh
-    list must grow (the host does that from the lists saved here)."""
+    launch, saving the lists first if ``save_old`` (else from the lists the host put in the
+    "previous build" buffers); 1 if the lists fit (the rebuild flag is then lowered), 0 if the
+    pool or a mesh list must grow (the host does that from the saved lists)."""
     team = sim._team
     if w == 0:
         grid.go[None] = 1
@@ -138,10 +141,10 @@ def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template
         for m in ti.static(range(sim._meshes.n)):
             meshes.items[m].max_needed[None] = 0
     team.sync(w)
-    grid.build_lists(sim.state, pool, pool, True, team, w)
+    grid.build_lists(sim.state, pool, pool, save_old, team, w)
     for m in ti.static(range(sim._meshes.n)):
         lst = meshes.items[m]
-        build_mesh_list(m, sim.state, sim._meshes, lst, lst, True, grid.skin[None], step, sim.coef[0].dt,
+        build_mesh_list(m, sim.state, sim._meshes, lst, lst, save_old, grid.skin[None], step, sim.coef[0].dt,
                         grid.go, team, w)
     fits = lists_fit(sim, grid, pool, meshes)
     # read by every worker before the next write: the flag is next raised after the
@@ -157,8 +160,9 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
                     max_steps: ti.i32, rebuild_first: ti.i32) -> ti.i32:
     """Up to ``max_steps`` steps on the CPU, rebuilding the lists where a step asks for it;
     stops after a step that raised a non-finite flag or whose lists no longer fit.
-    ``rebuild_first`` (a team only): rebuild the lists before the first step (and
-    ``max_steps = 0``: only that), so the first lists need no rebuild kernel of their own."""
+    ``rebuild_first`` (a team only): rebuild the lists before the first step (and with
+    ``max_steps = 0``, only that): :data:`SAVING` the lists first, or :data:`FROM_SAVED`
+    lists the host put in the "previous build" buffers (a resumed or re-sorted run)."""
     team = sim._team
     team.start()
     sim._device_rebuilds[None] = 0
@@ -168,7 +172,7 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
             lo, hi = team.span(w, sim.state.n)
             done = 0
             running = 1
-            pending = 0          # a team: rebuild the lists before the next step
+            pending = 0          # a team: rebuild the lists before the next step (SAVING / FROM_SAVED)
             if ti.static(team.workers > 1):
                 pending = rebuild_first
             while running:
@@ -177,8 +181,9 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
                 # compiled for every scene, small
                 if ti.static(team.workers > 1):
                     if pending != 0:
+                        save_old = 1 if pending == SAVING else 0
                         pending = 0
-                        if rebuild_in_launch(sim, grid, pool, meshes, w, done) == 0:
+                        if rebuild_in_launch(sim, grid, pool, meshes, w, done, save_old) == 0:
                             running = 0
                             if w == 0:
                                 sim._rebuild_flag[None] = 1     # up: the host grows the pool
@@ -197,7 +202,7 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
                     code = _flags(sim)
                     if ti.static(team.workers > 1):
                         if code == REBUILD:
-                            pending = 1          # done at the top of the loop, before any return
+                            pending = SAVING     # done at the top of the loop, before any return
                             code = 0
                     if code != 0 or team.failed[None] != 0 or (done >= max_steps and pending == 0):
                         running = 0
