@@ -166,3 +166,49 @@ def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact(monkeypatch
     for key in ("position", "velocity", "angular_velocity"):
         assert np.array_equal(a[key], b[key]), key
     assert grows.rebuilds == roomy.rebuilds
+
+
+def test_a_team_rebuilds_in_its_step_launch_with_the_host_rebuilds_bits(monkeypatch, tmp_path):
+    """A team of CPU workers builds its first lists, the lists of every re-sort and those of a
+    resumed run inside a launch of its step kernel, and never launches the host rebuild kernel
+    unless its pool grows. Its run, resumed halfway, equals the one-worker run, whose every
+    rebuild is the host's, to the bit; so does a team whose first lists outgrow a one-slot pool
+    (the grains start touching, up to three partners each)."""
+    from taichi.lang.kernel_impl import Kernel
+    from taichi_dem.core import backend
+    host_builds = []
+    launch = Kernel.__call__
+
+    def counting(kernel, *args, **kwargs):
+        if kernel.func.__qualname__ == "HashGrid.build":
+            host_builds.append(1)
+        return launch(kernel, *args, **kwargs)
+    monkeypatch.setattr(Kernel, "__call__", counting)
+
+    def run(slots, team, resume=False):
+        monkeypatch.setattr(backend, "WORKERS_FROM", 0 if team else 10**9)
+        host_builds.clear()
+        mat = td.Material()
+        pos, vel, spin = lattice_cluster(4, mat.radius, spacing_factor=2.02, speed=0.2, seed=5)
+        sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50),
+                            contacts_per_grain=slots, sort_every=150)
+        sim.add_particles(pos, velocity=vel, angular_velocity=spin)    # touching: 3 pairs a grain
+        sim.step(500)
+        if resume:
+            sim.save(str(tmp_path / "half.npz"))
+            sim = td.Simulation.load(str(tmp_path / "half.npz"))
+        sim.step(500)
+        return sim, len(host_builds)
+
+    one, one_builds = run(32, team=False)
+    team, team_builds = run(32, team=True, resume=True)
+    if team._team.workers < 2:
+        pytest.skip("one CPU thread: no team")
+    assert one._team.workers == 1 and one_builds == one.rebuilds > 5   # each one the host's
+    assert team_builds == 0 and team.pool.capacity == 32
+    grown, grown_builds = run(1, team=True)
+    assert grown.pool.capacity > 1 and grown_builds > 0        # the host grew the pool
+    for other in (team, grown):
+        a, b = one.snapshot(), other.snapshot()
+        for key in ("position", "velocity", "angular_velocity", "angle"):
+            assert np.array_equal(a[key], b[key]), key

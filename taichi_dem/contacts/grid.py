@@ -71,9 +71,17 @@ class HashGrid:
         self.max_needed = g.scalar(ti.i32)                  # most candidates any grain had
         self.go = g.scalar(ti.i32)                          # 1: this launch rebuilds (see build_lists)
         g.finalize()
-        self.inv_cell[None] = [1.0 / s for s in sizes]
-        self.origin[None] = [periodic.lo_values[a] if periodic.flags[a] else 0.0 for a in range(3)]
-        self.skin[None] = skin
+        self._set_geometry([1.0 / s for s in sizes],
+                           [periodic.lo_values[a] if periodic.flags[a] else 0.0 for a in range(3)], skin)
+
+    @ti.kernel
+    def _set_geometry(self, inv_cell: ti.types.vector(3, ti.f64), origin: ti.types.vector(3, ti.f64),
+                      skin: ti.f64):
+        # one kernel for the three: a host write of a 0-d field compiles a kernel per field
+        for a in ti.static(range(3)):
+            self.inv_cell[None][a] = ti.cast(inv_cell[a], self.real)
+            self.origin[None][a] = ti.cast(origin[a], self.real)
+        self.skin[None] = ti.cast(skin, self.real)
 
     def destroy(self):
         self._group.destroy()

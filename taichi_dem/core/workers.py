@@ -64,9 +64,16 @@ class WorkerTeam:
 
     def reset(self):
         """Zero the fields (a new field need not be zero off the CPU)."""
-        for f in (self.arrived, self.zero, self.failed):
-            f[None] = 0
-        self.passed.fill(0)
+        _clear(self)
+
+    @ti.func
+    def clear(self):
+        """:meth:`reset` inside a kernel (before its loops)."""
+        self.arrived[None] = 0
+        self.zero[None] = 0
+        self.failed[None] = 0
+        for k in range(self.workers * PAD):
+            self.passed[k] = 0
 
     @ti.func
     def start(self):
@@ -184,9 +191,13 @@ def _call_yield():
 
 
 @ti.kernel
+def _clear(team: ti.template()):
+    team.clear()
+
+
+@ti.kernel
 def _meet(team: ti.template(), rounds: ti.i32) -> ti.i32:
-    team.arrived[None] = 0
-    team.failed[None] = 0
+    team.clear()
     for t in range(team.workers * STRIDE):
         if t % STRIDE == 0:
             for g in range(rounds):
@@ -206,7 +217,6 @@ def team_size(threads: int) -> int:
         group = FieldGroup()
         team = WorkerTeam(group, threads, spin_limit=1 << 22)
         group.finalize()
-        team.reset()
         failed = _meet(team, 100)
         group.destroy()
         if failed:

@@ -11,7 +11,7 @@ import weakref
 import numpy as np
 import taichi as ti
 
-from . import build, state_dict, host_stepper
+from . import build, state_dict, host_stepper, step_kernels
 from ..core import backend, host_copies
 from ..model import timestep
 from ..core.arguments import choice, count, finite_vector, points, radii, real
@@ -204,10 +204,7 @@ class Simulation:
 
     def _reset_flags(self):
         """Clear the step flags (after the fields were written from the host: see build)."""
-        self._bad_grain[None] = self.n_particles
-        for flag in (self._rebuild_flag, self._steps_done):
-            flag[None] = 0
-        self._team.reset()
+        step_kernels.clear_flags(self)
 
     @staticmethod
     def _workers_for(n: int) -> int:

@@ -222,6 +222,16 @@ GPU_CHECK_MAX = 64        # most steps queued between two rebuild launches
 
 
 @ti.kernel
+def clear_flags(sim: ti.template()):
+    """The step flags and the workers' barrier counters cleared (in one kernel: a host write
+    of each 0-d field would compile one per field)."""
+    sim._bad_grain[None] = sim.state.n
+    sim._rebuild_flag[None] = 0
+    sim._steps_done[None] = 0
+    sim._team.clear()
+
+
+@ti.kernel
 def queue_start(sim: ti.template()):
     """Clear the flags before a queue (a host write since the last may have touched them)."""
     sim._rebuild_flag[None] = 0
