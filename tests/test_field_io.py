@@ -124,6 +124,25 @@ def test_any_subset_of_a_group_either_way_goes_through_one_kernel_per_element_ty
     assert np.array_equal(fields["struct"].to_numpy()["point"], np.ones((2, 3)))
 
 
+def test_fields_of_several_groups_in_one_call_share_one_kernel_per_element_type(monkeypatch):
+    """Single-field groups (a mesh's arrays are kept so) written in one call: one launch per
+    element type, every field its own values."""
+    groups, made = [], []
+    for dtype, n in ((ti.f64, 3), (ti.i32, 4), (ti.f64, 5), (ti.i32, 2)):
+        group = FieldGroup()
+        made.append(group.scalar(dtype, (n,)))
+        group.finalize()
+        groups.append(group)
+    calls = _launches(monkeypatch)
+    values = [np.arange(f.shape[0]) + 10 * k for k, f in enumerate(made)]
+    host_copies.write(zip(made, values))
+    assert sorted(flat.dtype.name for _, flat in calls) == ["float64", "int32"]
+    for field, expected in zip(made, values):
+        assert np.array_equal(field.to_numpy(), expected)
+    for group in groups:
+        group.destroy()
+
+
 def test_fields_outside_a_group_are_copied_too():
     loose = ti.Vector.field(2, ti.f64, shape=4)
     host_copies.write([(loose, np.arange(8.0).reshape(4, 2))])

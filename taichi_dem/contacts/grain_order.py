@@ -112,7 +112,8 @@ class GrainOrder:
         wall histories of ``walls`` and the pair lists of ``contacts`` (rebuilt, with their
         histories carried). Grains already in order only rebuild the lists, unless
         ``always`` (the benchmarks' warm-up, which compiles every kernel a renewal uses)."""
-        perm = cell_order(state.position.to_numpy()[:state.n], self.cell_size, self.periodic)
+        (position,) = host_copies.read([state.position])     # the grain tree's copy kernel
+        perm = cell_order(position[:state.n], self.cell_size, self.periodic)
         if not always and np.array_equal(perm, np.arange(state.n)):
             contacts.rebuild()
             return

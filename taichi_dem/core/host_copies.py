@@ -157,18 +157,22 @@ def unregister_tree(fields):
 
 
 def _tables(leaves):
-    """Per table, the distinct leaves it copies: a registered tree's tables where a leaf has
-    one, else one table per element type for the leaves without."""
-    grouped, loose = {}, {}
+    """Per table, the distinct leaves it copies. The leaves of one element type that all lie in
+    one registered tree go through that tree's table; any other set of one element type (loose
+    fields, or fields of several trees, such as a mesh's arrays, each in a tree of its own) gets
+    a table of its own, compiled once per set."""
+    by_type = {}
     for leaf in leaves:
-        entry = _TREES.get(id(leaf))
-        if entry is not None and entry[0]() is leaf:
-            table = entry[1][_dtype(leaf)]
-            grouped.setdefault(id(table), (table, {}))[1].setdefault(id(leaf), leaf)
+        by_type.setdefault(_dtype(leaf), {}).setdefault(id(leaf), leaf)
+    out = []
+    for dtype, members in by_type.items():
+        members = list(members.values())
+        tables = {id(entry[1][dtype]) if entry is not None and entry[0]() is leaf else None
+                  for leaf in members for entry in [_TREES.get(id(leaf))]}
+        if len(tables) == 1 and None not in tables:
+            out.append((_TREES[id(members[0])][1][dtype], members))
         else:
-            loose.setdefault(_dtype(leaf), {}).setdefault(id(leaf), leaf)
-    out = [(table, list(members.values())) for table, members in grouped.values()]
-    out += [(_Table(dtype, list(members.values())), list(members.values())) for dtype, members in loose.items()]
+            out.append((_Table(dtype, members), members))
     return out
 
 

@@ -12,6 +12,7 @@ the contact normal turned back.
 import numpy as np
 import taichi as ti
 
+from ..core import host_copies
 from ..core.cell_hash import hash_cell
 from ..core.field_groups import FieldGroup
 from .mesh_topology import topology, triangle_grid
@@ -70,13 +71,15 @@ class MeshGeometry:
             "large_face": (scalar(ti.i32, (len(grid["large"]),)), grid["large"]),
         }
         self.n_large = len(grid["large"])           # faces left out of the grid
+        writes = []
         for name, (field, values) in arrays.items():
             setattr(self, name, field)
             kind = dtype if field.dtype in (ti.f32, ti.f64) else np.int32
             values = np.ascontiguousarray(values, dtype=kind)
             if len(values) == 0:                 # an empty list is a field of one unused entry
                 values = np.zeros((1,) + values.shape[1:], dtype=kind)
-            field.from_numpy(values)
+            writes.append((field, values))
+        host_copies.write(writes)          # one kernel per element type, not one per array
 
     def _own(self, declare):
         """``declare`` (``FieldGroup.vector`` or ``.scalar``) making each field in a tree of its own."""
