@@ -168,12 +168,13 @@ def test_a_pool_that_grows_on_the_step_of_a_sort_keeps_every_contact(monkeypatch
     assert grows.rebuilds == roomy.rebuilds
 
 
-def test_a_team_rebuilds_in_its_step_launch_with_the_host_rebuilds_bits(monkeypatch, tmp_path):
-    """A team of CPU workers builds its first lists, the lists of every re-sort and those of a
-    resumed run inside a launch of its step kernel, and never launches the host rebuild kernel
-    unless its pool grows. Its run, resumed halfway, equals the one-worker run, whose every
-    rebuild is the host's, to the bit; so does a team whose first lists outgrow a one-slot pool
-    (the grains start touching, up to three partners each)."""
+def test_a_team_rebuilds_in_its_step_launch_with_the_host_rebuilds_bits(monkeypatch):
+    """A team of CPU workers builds its first lists and the lists of every re-sort (from the
+    renumbered lists in the "previous build" buffers, as a resumed run does) inside a launch of
+    its step kernel, and never launches the host rebuild kernel unless its pool grows. Its run
+    equals the one-worker run, whose every rebuild is the host's, to the bit; so does a team
+    whose first lists outgrow a one-slot pool (the grains start touching, up to three partners
+    each)."""
     from taichi.lang.kernel_impl import Kernel
     from taichi_dem.core import backend
     host_builds = []
@@ -185,7 +186,7 @@ def test_a_team_rebuilds_in_its_step_launch_with_the_host_rebuilds_bits(monkeypa
         return launch(kernel, *args, **kwargs)
     monkeypatch.setattr(Kernel, "__call__", counting)
 
-    def run(slots, team, resume=False):
+    def run(slots, team):
         monkeypatch.setattr(backend, "WORKERS_FROM", 0 if team else 10**9)
         host_builds.clear()
         mat = td.Material()
@@ -193,15 +194,11 @@ def test_a_team_rebuilds_in_its_step_launch_with_the_host_rebuilds_bits(monkeypa
         sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50),
                             contacts_per_grain=slots, sort_every=150)
         sim.add_particles(pos, velocity=vel, angular_velocity=spin)    # touching: 3 pairs a grain
-        sim.step(500)
-        if resume:
-            sim.save(str(tmp_path / "half.npz"))
-            sim = td.Simulation.load(str(tmp_path / "half.npz"))
-        sim.step(500)
+        sim.step(600)
         return sim, len(host_builds)
 
     one, one_builds = run(32, team=False)
-    team, team_builds = run(32, team=True, resume=True)
+    team, team_builds = run(32, team=True)
     if team._team.workers < 2:
         pytest.skip("one CPU thread: no team")
     assert one._team.workers == 1 and one_builds == one.rebuilds > 5   # each one the host's

@@ -93,8 +93,9 @@ SECTIONS = (
             "in each, full model, medians of 7."),
     Section("startup", "Time to the first step",
             ("bench", "startup", "--repeats", "3"),
-            "Import, build and first step of the default drum in a fresh process, with an empty and "
-            "with a warm offline kernel cache, medians of 3."),
+            "Import, build and first step of the default drum in a fresh process, then its first "
+            "re-sort and a second drum built in the same process to its first step, with an empty "
+            "and with a warm offline kernel cache, medians of 3."),
     Section("profile", "Where a step's time goes",
             ("bench", "profile"),
             "Each phase of a step timed alone (loads, gather and update, the rebuild) and the step as "

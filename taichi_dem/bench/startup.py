@@ -2,7 +2,11 @@
 
 Cold: Taichi's offline cache points at an empty folder, so every kernel is
 compiled. Warm: the same folder again, so kernels come from the cache. Each
-figure is measured in a fresh Python process (import, build, first step).
+figure is measured in a fresh Python process: import, build, first step; then
+the first re-sort of the grains (``sort_every``'s first renewal, which compiles
+what a renewal uses); then a second default drum built in the same process, to
+its first step (what each further simulation of a sweep or a test pays: its
+fields are new, so its kernels are compiled again).
 
     taichi-dem bench startup --repeats 3
 """
@@ -23,7 +27,12 @@ from taichi_dem.scenes import drum
 sim = drum.build(drum.DrumOptions(quiet=True))[0]
 sim.step(1)
 t1 = time.perf_counter()
-print(f"{t1 - t0:.3f}")
+sim._sort(always=True)
+t2 = time.perf_counter()
+second = drum.build(drum.DrumOptions(quiet=True))[0]
+second.step(1)
+t3 = time.perf_counter()
+print(f"{t1 - t0:.3f} {t2 - t1:.3f} {t3 - t2:.3f}")
 """
 
 
@@ -31,7 +40,7 @@ def first_step_seconds(cache):
     out = subprocess.run([sys.executable, "-c", PROBE, cache], capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(out.stderr[-2000:])
-    return float(out.stdout.strip().splitlines()[-1])
+    return [float(x) for x in out.stdout.strip().splitlines()[-1].split()]
 
 
 def add_arguments(p):
@@ -44,7 +53,9 @@ def run(a):
         with tempfile.TemporaryDirectory() as cache:
             cold.append(first_step_seconds(cache))
             warm.append(first_step_seconds(cache))
-    print(f"time to the first step of the default drum (import + build + compile + 1 step), "
-          f"median of {a.repeats}:")
-    print(f"  cold offline cache: {statistics.median(cold):.2f} s  ({', '.join(f'{x:.2f}' for x in cold)})")
-    print(f"  warm offline cache: {statistics.median(warm):.2f} s  ({', '.join(f'{x:.2f}' for x in warm)})")
+    print(f"the default drum, median of {a.repeats} (each figure a fresh process):")
+    print("| kernel cache | import + build + first step [s] | first re-sort [s] | a second drum, build + first step [s] |")
+    print("|---|---|---|---|")
+    for name, runs in (("cold", cold), ("warm", warm)):
+        cells = [f"{statistics.median(col):.2f} ({', '.join(f'{x:.2f}' for x in col)})" for col in zip(*runs)]
+        print(f"| {name} | " + " | ".join(cells) + " |")
