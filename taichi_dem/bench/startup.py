@@ -53,7 +53,7 @@ def run(a):
         with tempfile.TemporaryDirectory() as cache:
             cold.append(first_step_seconds(cache))
             warm.append(first_step_seconds(cache))
-    print(f"the default drum, median of {a.repeats} (each figure a fresh process):")
+    print(f"the default drum, median of {a.repeats} (each figure a fresh process):\n")
     print("| kernel cache | import + build + first step [s] | first re-sort [s] | a second drum, build + first step [s] |")
     print("|---|---|---|---|")
     for name, runs in (("cold", cold), ("warm", warm)):
