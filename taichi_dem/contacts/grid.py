@@ -24,7 +24,7 @@ import taichi as ti
 from ..core.field_groups import FieldGroup
 from ..core.workers import WHOLE
 from ..core.cell_hash import hash_cell
-from .pool import at_run_time, may_save
+from .pool import may_save, save_flag
 from .scan import SCAN_BLOCK, exclusive_scan
 
 
@@ -133,9 +133,7 @@ class HashGrid:
         # 1. keep the previous lists and their history (``save_old``: True, False, or a run-time
         #    0 / 1, as a rebuild inside the CPU step launch gets it)
         if ti.static(may_save(save_old)):
-            save = 1
-            if ti.static(at_run_time(save_old)):
-                save = save_old
+            save = save_flag(save_old)
             lo_s, hi_s = plan.span(w, self.n)
             ti.loop_config(serialize=serial)
             for i in range(lo_s, hi_s):

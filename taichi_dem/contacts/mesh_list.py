@@ -21,7 +21,7 @@ import taichi as ti
 
 from ..core.field_groups import FieldGroup
 from ..walls.mesh_fields import N_FEATURES_PER_FACE
-from .pool import ContactPool, at_run_time, may_save
+from .pool import ContactPool, may_save, save_flag
 
 
 @ti.data_oriented
@@ -120,10 +120,7 @@ class MeshContactList:
     def build_row(self, i, c, reach, mesh: ti.template(), old: ti.template(), save_old: ti.template()):
         """Grain i's list from its centre ``c`` in the mesh's frame and ``reach = R_i + skin``."""
         if ti.static(may_save(save_old)):           # True, or a run-time 0 / 1 (HashGrid.build_lists)
-            save = 1
-            if ti.static(at_run_time(save_old)):
-                save = save_old
-            if save != 0:
+            if save_flag(save_old) != 0:
                 self.save_lists(i)
         self.at_build[i] = c
         home = mesh.cell_of(c)

@@ -50,9 +50,14 @@ def may_save(save_old) -> bool:
     return save_old is not False
 
 
-def at_run_time(save_old) -> bool:
-    """Whether ``save_old`` is a run-time value (not True or False)."""
-    return not isinstance(save_old, bool)
+@ti.func
+def save_flag(save_old: ti.template()):
+    """1 if a rebuild given ``save_old`` saves the lists: True gives 1, a run-time 0 / 1 itself
+    (call it where :func:`may_save`)."""
+    save = 1
+    if ti.static(not isinstance(save_old, bool)):
+        save = save_old
+    return save
 
 
 @ti.data_oriented
