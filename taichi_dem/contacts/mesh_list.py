@@ -47,6 +47,10 @@ class MeshContactList:
         self.theta_r = g.vector(real, shape) if self.rolling_history else None   # [rad]
         self.theta_tw = g.scalar(real, shape) if self.twisting_history else None  # [rad]
         if self.has_history:
+            # this step's test of each slot, found once for the hand-over and the loads:
+            # (n_x, n_y, n_z, delta), the unit normal in the mesh's frame and the overlap [m]
+            # (<= 0: not touching)
+            self.touch_now = g.vector(real, shape, n=4)
             self.old_count = g.scalar(ti.i32, (n,))
             self.old_feature = g.scalar(ti.i32, shape)
             self.old_xi_t = g.vector(real, shape) if self.tangential else None
@@ -61,6 +65,11 @@ class MeshContactList:
         """A larger list for ``needed`` features per grain (x1.25 headroom, multiple of 4)."""
         capacity = max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
         return MeshContactList(self.n, capacity, self.real, effects)
+
+    def oversized(self, needed: int, source) -> bool:
+        """True when this list, grown from ``source``, is larger than ``source.grown`` would
+        make it for ``needed`` (a count that fits, so exact)."""
+        return self.capacity > max(source.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
 
     def destroy(self):
         self._group.destroy()

@@ -27,19 +27,26 @@ def mesh_loads(i, mesh_turns, state: ti.template(), meshes: ti.template(), lists
         axis = meshes.axis[w]
         # contacts that end at this step hand their springs on before any load is computed,
         # so that the contact taking them over (a grain crossing onto the next face) loads
-        # with them at this same step, as on one smooth surface: the test reads only the
-        # slots that hold springs (those that touched at the last step), and the hand-over
-        # (a second pass over the list) runs only when one of them no longer touches
+        # with them at this same step, as on one smooth surface: each slot is tested once,
+        # kept for the hand-over (which runs only when a slot that holds springs, one that
+        # touched at the last step, no longer touches) and for the loads
         if ti.static(lst.has_history):
             ended = False
             for k in range(lst.count[i]):
-                if _held(lst, i, k):
-                    delta, _ = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
-                    ended = ended or delta <= 0
+                delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
+                lst.touch_now[i, k] = ti.Vector([n_mesh[0], n_mesh[1], n_mesh[2], delta])
+                if delta <= 0 and _held(lst, i, k):
+                    ended = True
             if ended:
-                hand_over_histories(i, centre, radius_i, mesh, lst)
+                hand_over_histories(i, centre, mesh, lst)
         for k in range(lst.count[i]):
-            delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
+            delta = ti.cast(0, state.real)
+            n_mesh = zero
+            if ti.static(lst.has_history):
+                now = lst.touch_now[i, k]
+                delta, n_mesh = now[3], ti.Vector([now[0], now[1], now[2]])
+            else:
+                delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
             if delta > 0:
                 n = meshes.to_world(w, n_mesh, cos_t, sin_t)
                 v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
@@ -63,24 +70,24 @@ def _held(lst: ti.template(), i, k):
 
 
 @ti.func
-def hand_over_histories(i, centre, radius, mesh: ti.template(), lst: ti.template()):
+def hand_over_histories(i, centre, mesh: ti.template(), lst: ti.template()):
     """Before the step's contacts: each contact that ended (it holds springs, and its feature
-    no longer touches) hands its springs over to the touching contact whose normal is nearest
-    its own, within 45 degrees (added to that one's, which then loads with them at this
-    step), and is cleared: a grain rolling or resting across from one face to the next keeps
-    its friction and rolling springs, as on one smooth surface, instead of slipping until new
-    ones build."""
+    no longer touches: ``lst.touch_now``) hands its springs over to the touching contact whose
+    normal is nearest its own, within 45 degrees (added to that one's, which then loads with
+    them at this step), and is cleared: a grain rolling or resting across from one face to the
+    next keeps its friction and rolling springs, as on one smooth surface, instead of slipping
+    until new ones build."""
     for k in range(lst.count[i]):
-        delta, _ = mesh.feature_contact(lst.feature[i, k], centre, radius)
-        if delta <= 0 and _held(lst, i, k):
+        if lst.touch_now[i, k][3] <= 0 and _held(lst, i, k):
             n_end = mesh.feature_normal(lst.feature[i, k], centre)
             best = -1
             best_cos = ti.cast(0.7071, lst.real)
             for j in range(lst.count[i]):
-                d_j, n_j = mesh.feature_contact(lst.feature[i, j], centre, radius)
-                if j != k and d_j > 0 and n_j.dot(n_end) > best_cos:
+                t_j = lst.touch_now[i, j]
+                cos_j = ti.Vector([t_j[0], t_j[1], t_j[2]]).dot(n_end)
+                if j != k and t_j[3] > 0 and cos_j > best_cos:
                     best = j
-                    best_cos = n_j.dot(n_end)
+                    best_cos = cos_j
             for name in ti.static(lst.kept):
                 field = ti.static(getattr(lst, name))
                 if best >= 0:
