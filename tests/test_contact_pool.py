@@ -131,6 +131,7 @@ def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
         return sim, sim.snapshot()
 
     effects = td.Effects(tangential=True, rolling="sds", gravity=None)
+    monkeypatch.setattr(backend, "WORKERS_FROM", 10**9)
     serial, a = run(effects)
     monkeypatch.setattr(build, "serial_below", lambda: 0)
     monkeypatch.setattr(backend, "WORKERS_FROM", 0)

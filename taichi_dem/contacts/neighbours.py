@@ -79,6 +79,11 @@ class NeighbourList:
         self._rebuild_mesh_lists(save_old)
         self.rebuilds += 1
 
+    def size_mesh_lists(self):
+        """Build each mesh's list on the host, grown until every grain's features fit (before a
+        team's first lists, which its step launch builds)."""
+        self._rebuild_mesh_lists(save_old=True)
+
     def _rebuild_mesh_lists(self, save_old: bool):
         """Each mesh's list, grown until every grain's features fit."""
         items = list(self.mesh_lists.items)
@@ -92,6 +97,15 @@ class NeighbourList:
                 if lst is not source:
                     lst.destroy()
                 lst = bigger
+            # a count past the capacity is only a bound (a feature not stored is counted again
+            # by each face that lends it: a grain at a cap's centre, whose 64 faces share a
+            # corner, counted 531 for 23), so a list grown from it is sized again from the
+            # exact count
+            if lst is not source and lst.oversized(needed, source):
+                fitted = source.grown(needed, self.effects)
+                needed = _build_mesh(w, self.state, self.meshes, self.coef, fitted, source, False, self.skin)
+                lst.destroy()
+                lst = fitted
             if lst is not source:
                 source.destroy()
                 items[w] = lst
@@ -119,8 +133,9 @@ class NeighbourList:
         pool = self.pool
         k, total = partner.shape[1], int(np.sum(count))
         if k > pool.capacity or total > pool.slots:
-            bigger = ContactPool(self.state.n, max(k, pool.capacity), self.state.real, self.effects,
-                                 max(total, pool.slots))
+            # with the growth's headroom: renumbered lists (a re-sort) may be a pair longer
+            # than the pool's rows, and a pool grown to fit them exactly grew again soon after
+            bigger = pool.grown(k, total, self.effects)
             pool.destroy()
             self.pool = pool = bigger
         pool.put_old(count, partner, history)

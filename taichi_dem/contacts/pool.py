@@ -5,7 +5,7 @@ the Verlet reach ``R_i + R_j + skin`` at the last rebuild, sorted by ``j``.
 Each listed pair owns one *slot* of the flat per-pair arrays: pair ``(i, k)``
 is slot ``start[i] + k``, where ``start`` is the prefix sum of the counts, so a
 grain's pairs sit side by side and the arrays hold ``slots`` entries, set by the
-number of pairs (``contacts_per_grain`` N to start with, grown by 1.25 times what
+number of pairs (8 N, or ``contacts_per_grain`` N, to start with, grown by 1.25 times what
 a rebuild needs when it falls short; never shrunk), not N times the longest list. Each grain also has an
 *incoming* list: ``incoming[j, s]`` is the slot of every pair whose partner is
 ``j``, ascending, so that loads are gathered per grain without float atomics
@@ -28,7 +28,8 @@ Capacity: ``capacity`` is the longest half or incoming list a grain may have,
 ``slots`` the pairs the pool holds in all. When a rebuild needs more of either,
 it reports it, and the simulation allocates a larger pool (``grown``), carries
 the old lists over and rebuilds; nothing is dropped silently. Start larger with
-``Simulation(..., contacts_per_grain=K)`` (K per grain, and K N slots).
+``Simulation(..., contacts_per_grain=K)`` (K per grain, and K N slots); the default is
+rows of 16 and 8 N slots, room for a dense packing of equal grains.
 
 On the host the lists read as dense ``(N, capacity)`` arrays (:meth:`dense`),
 the form checkpoints store.
@@ -42,6 +43,26 @@ from ..core import host_copies
 from ..core.field_groups import FieldGroup
 from ..laws import registry
 from .scan import exclusive_scan, n_blocks
+
+
+# The pool before its first build when Simulation's contacts_per_grain is not given: rows of 16
+# partners, since in cell order a grain's half (or incoming) list can hold nearly all its
+# neighbours (12 for one grain of a settled bed of 10 000 equal grains, skin 0.2 R), and 8
+# pairs a grain on average (that bed lists 5.8). A pool that grows during a run compiles the
+# step kernel again (seconds) for its new fields.
+ROWS_TO_START = 16
+PAIRS_PER_GRAIN_TO_START = 8
+
+
+def pool_start_size(n: int, contacts_per_grain: int | None, slots: int | None) -> tuple:
+    """``(rows, slots)`` of the pool of ``n`` grains before its first build: ``contacts_per_grain``
+    K gives rows of K and K n slots (``None``: the defaults above); ``slots``, when given (a
+    resumed run's pool), is kept."""
+    if contacts_per_grain is None:
+        rows, per_grain = ROWS_TO_START, PAIRS_PER_GRAIN_TO_START
+    else:
+        rows = per_grain = contacts_per_grain
+    return rows, (max(1, per_grain * n) if slots is None else slots)
 
 
 def may_save(save_old) -> bool:

@@ -28,9 +28,12 @@ SERIAL_BELOW_MANY_THREADS = 512     # more CPU threads (not measured: the old th
 
 # On the CPU, scenes of at least this many grains step on one worker per thread
 # (taichi_dem.core.workers). The workers meet at a spinning barrier (0.2-0.35 us a meeting
-# here), so with the grains in cell order even the 928-grain periodic drum gains:
-# 7.3e6 particle-steps/s on one worker, 1.06e7-1.18e7 on two. Not measured below that.
-WORKERS_FROM = 512
+# here), so with the grains in cell order small scenes gain too: two workers against one
+# stepped 1.4x faster in turning drums of 81 and 162 grains, 1.7x in one of 267 and 1.7-1.8x
+# in settled beds of 300 and 450 (none at 40). A team's step kernel, which also builds the
+# lists, takes 1-1.5 s longer to compile (5 s on an empty cache), paid back in a 267-grain
+# drum within 10^5 steps; below 256 grains the one-worker kernel is kept.
+WORKERS_FROM = 256
 
 ARCHS = {"cpu": "cpu", "gpu": "gpu", "cuda": "cuda", "vulkan": "vulkan", "metal": "metal"}
 

@@ -16,6 +16,7 @@ from ..model import timestep
 from ..core.backend import serial_below
 from ..model.coefficients import CoefficientTable
 from ..contacts.neighbours import NeighbourList
+from ..contacts.pool import pool_start_size
 from ..core.field_groups import FieldGroup
 from ..walls.mesh_fields import MeshSet
 from ..walls.mesh_wall import MeshWall
@@ -85,12 +86,17 @@ def build_fields(sim):
     sim._resort_every = sim.sort_every if sim._on_cpu else 0
     sim._check_every = 8         # GPU: steps queued between rebuild launches (adapted per queue)
     sim._serial = n <= serial_below()
+    rows, slots = pool_start_size(n, sim.contacts_per_grain, sim._pool_slots)
     sim.contacts = NeighbourList(sim.state, sim.periodic, sim.effects, cell_size, sim.skin,
-                                  sim.contacts_per_grain, sim._serial, meshes=sim._meshes,
-                                  coef=sim.coef, slots=sim._pool_slots)
+                                  rows, sim._serial, meshes=sim._meshes, coef=sim.coef, slots=slots)
     if sim._on_cpu and workers > 1:
         sim.contacts.launch_rebuild = host_stepper.launch_rebuild_of(sim)
     sim._built = True
+    if sim.contacts.launch_rebuild is not None and sim._meshes.n:
+        # a team builds its first lists in its step launch, compiled for the lists' fields: size
+        # the mesh lists first (a grain at the centre of a fanned end cap lists its 64 faces and
+        # their edges), so that their growth does not compile the step kernel twice
+        sim.contacts.size_mesh_lists()
     sim.contacts.rebuild(save_old=True)
     if not sim._resuming:
         warn_initial_overlaps(sim.pool, sim.state.to_numpy(), sim.periodic, ids=sim._ids)

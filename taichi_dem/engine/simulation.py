@@ -52,7 +52,10 @@ class Simulation:
             has moved ``skin / 2``. ``0`` rebuilds every step.
         contacts_per_grain: initial capacity of each grain's half list of
             partners (j > i), and of the pool: that many pairs per grain on
-            average (both grow on demand).
+            average (both grow on demand). Default: lists of up to
+            :data:`~taichi_dem.contacts.pool.ROWS_TO_START` partners and
+            :data:`~taichi_dem.contacts.pool.PAIRS_PER_GRAIN_TO_START` pairs per
+            grain, room for a dense packing of equal grains.
         origin: point [m] the fields store positions relative to (default: the
             centroid of the grains at the first step). Snapshots and walls use
             world coordinates; the offset keeps f32 precise far from (0, 0, 0).
@@ -68,7 +71,7 @@ class Simulation:
 
     def __init__(self, material: Material | None = None, effects: Effects | None = None,
                  dt: float | None = None, precision: str = "f64", periodic=None,
-                 skin: float | None = None, contacts_per_grain: int = 8, origin=None,
+                 skin: float | None = None, contacts_per_grain: int | None = None, origin=None,
                  sort_every: int = 10000):
         material = Material() if material is None else material
         effects = Effects() if effects is None else effects
@@ -87,9 +90,11 @@ class Simulation:
             raise ValueError(f"skin must be >= 0 [m], got {skin!r}")
         self.skin_request = skin
         self.origin_request = None if origin is None else finite_vector("origin", origin)
-        self.contacts_per_grain = count("contacts_per_grain", contacts_per_grain)
-        if self.contacts_per_grain < 1:
-            raise ValueError("contacts_per_grain must be >= 1")
+        self.contacts_per_grain = None
+        if contacts_per_grain is not None:
+            self.contacts_per_grain = count("contacts_per_grain", contacts_per_grain)
+            if self.contacts_per_grain < 1:
+                raise ValueError("contacts_per_grain must be >= 1")
         self.sort_every = count("sort_every", sort_every)
         self.walls: list = []
         self.drums = DrumMotion()      # the drums' speeds and turns, by wall index
