@@ -112,6 +112,20 @@ def test_incoming_lists_are_the_inverse_of_the_partner_lists():
     assert sim.touching_pairs() == touching_pairs(snap["position"], snap["radius"])
 
 
+def test_the_pool_starts_with_rows_for_a_dense_packing_and_eight_pairs_a_grain():
+    """Without ``contacts_per_grain`` the pool starts with rows of 16 partners (in cell order a
+    grain of a settled bed of equal grains lists up to 12, and a pool that grows mid-run compiles
+    the step kernel again) and 8 pairs a grain; ``contacts_per_grain=K`` gives rows of K and K N."""
+    mat = td.Material()
+    pos, _, _ = lattice_cluster(3, mat.radius, spacing_factor=2.5, speed=0.0, seed=1)
+    for k, rows, slots in ((None, 16, 8 * len(pos)), (3, 3, 3 * len(pos))):
+        sim = td.Simulation(mat, td.Effects(gravity=None), contacts_per_grain=k)
+        sim.add_particles(pos)
+        sim.build()
+        assert (sim.pool.capacity, sim.pool.slots) == (rows, slots)
+        sim.destroy()
+
+
 def test_parallel_loops_give_the_serial_result_bit_for_bit(monkeypatch):
     """Small scenes step on one CPU worker (backend.WORKERS_FROM); larger ones split the
     grains between workers that meet at a barrier (taichi_dem.core.workers), and the rebuild runs

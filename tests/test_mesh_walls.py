@@ -181,6 +181,39 @@ def test_fine_mesh_grows_the_list_and_a_huge_face_skips_the_grid():
         np.testing.assert_allclose(mesh, plane, rtol=1e-11, atol=1e-14)
 
 
+def fan_disc(radius, m):
+    """A disc of ``m`` triangles fanned from its centre (vertex 0) at z = 0."""
+    a = 2 * np.pi * np.arange(m) / m
+    vertices = np.vstack([[0.0, 0.0, 0.0], np.column_stack([radius * np.cos(a), radius * np.sin(a), np.zeros(m)])])
+    k = np.arange(m)
+    return vertices, np.column_stack([np.zeros(m, dtype=int), 1 + k, 1 + (k + 1) % m])
+
+
+def test_a_grain_at_a_fans_centre_lists_each_feature_once_and_compiles_one_step_kernel(monkeypatch):
+    """A grain over the centre of a disc fanned into 64 triangles is within reach of its 64
+    faces, their 64 spokes and the centre vertex, and of nothing else: 129 features. Its list
+    grows to the growth rule's size for 129 (x1.25 up to a multiple of 4: 164), not for a count
+    that took each feature again from every face that lends it (664), and a team of workers,
+    which builds its first lists in its step launch, compiles that kernel for this list alone."""
+    from taichi_dem.core import backend
+    from taichi_dem.engine import step_kernels
+    monkeypatch.setattr(backend, "WORKERS_FROM", 0)         # a team for one grain
+    holders = set()
+    kernel = step_kernels.advance_workers
+
+    def counting(sim, grid, pool, meshes, *args):
+        holders.add(id(meshes))
+        return kernel(sim, grid, pool, meshes, *args)
+    monkeypatch.setattr(step_kernels, "advance_workers", counting)
+    mat = td.Material()
+    sim = one_grain(td.MeshWall(*fan_disc(0.01, 64)), (0.0, 0.0, 0.999 * mat.radius), mat=mat)
+    sim.step(20)
+    lst = sim.contacts.mesh_lists.items[0]
+    assert int(lst.count.to_numpy()[0]) == 2 * 64 + 1
+    assert lst.capacity == 164
+    assert sim._team.workers == 2 and len(holders) == 1
+
+
 @pytest.mark.slow
 def test_rolling_resistance_holds_grain_in_mesh_drum_at_atan_mu_r():
     """Steady rolling in a turning 256-segment mesh drum, as in the analytic drum
