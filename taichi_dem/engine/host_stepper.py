@@ -39,7 +39,6 @@ def step(sim, n: int):
         done = code >> 2
         sim.steps += done
         remaining -= done
-        sim._write_wall_motion()
         if code & step_kernels.NONFINITE:
             raise_nonfinite(sim)
         sort_due = sim._resort_every and sim.steps % sim._resort_every == 0

@@ -214,7 +214,15 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
     if team.failed[None] != 0:
         result = -1
     sim._rebuild_flag[None] = 0
+    _moved_on(sim, sim._steps_done[None])
     return result
+
+
+@ti.func
+def _moved_on(sim: ti.template(), steps):
+    """The turning walls' count of steps to the launch start, moved on by the launch's steps."""
+    sim._meshes.launch_moved_on(steps)
+    sim._plane_motion.launch_moved_on(steps)
 
 
 GPU_QUEUE = 4096          # most steps queued between two read-backs (the counts fit 14 bits)
@@ -288,4 +296,5 @@ def rebuild_queued(sim: ti.template(), grid: ti.template(), pool: ti.template(),
 @ti.kernel
 def queue_result(sim: ti.template()) -> ti.i32:
     """``flags + 4 * steps done + 65536 * rebuilds done`` of the queue (the one read-back)."""
+    _moved_on(sim, sim._steps_done[None])
     return _flags(sim) + 4 * sim._steps_done[None] + 65536 * sim._device_rebuilds[None]

@@ -95,6 +95,13 @@ class Turning:
             group.destroy()
 
     @ti.func
+    def launch_moved_on(self, steps):
+        """At the end of a launch that ran ``steps`` steps: the next launch starts that much
+        later (so the host writes the motion only when it changes, not after every launch)."""
+        for w in ti.static(range(self.n)):
+            self.since_turn[w] += steps
+
+    @ti.func
     def turn(self, w: ti.template(), step, dt):
         """``(cos, sin)`` of wall ``w``'s angle ``step`` steps into the launch."""
         steps = ti.cast(self.since_turn[w] + step, self.real)
