@@ -61,15 +61,19 @@ class MeshContactList:
         self.go = g.scalar(ti.i32)                                 # 1: this launch rebuilds
         g.finalize()
 
+    def grown_capacity(self, needed: int) -> int:
+        """The capacity of a list grown from this one for ``needed`` features per grain (x1.25
+        headroom, a multiple of 4)."""
+        return max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
+
     def grown(self, needed: int, effects):
-        """A larger list for ``needed`` features per grain (x1.25 headroom, multiple of 4)."""
-        capacity = max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
-        return MeshContactList(self.n, capacity, self.real, effects)
+        """A larger list for ``needed`` features per grain."""
+        return MeshContactList(self.n, self.grown_capacity(needed), self.real, effects)
 
     def oversized(self, needed: int, source) -> bool:
         """True when this list, grown from ``source``, is larger than ``source.grown`` would
         make it for ``needed`` (a count that fits, so exact)."""
-        return self.capacity > max(source.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
+        return self.capacity > source.grown_capacity(needed)
 
     def destroy(self):
         self._group.destroy()
