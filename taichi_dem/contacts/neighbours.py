@@ -99,7 +99,7 @@ class NeighbourList:
                 lst = bigger
             # a count past the capacity is only a bound (a feature not stored is counted again
             # by each face that lends it: a grain at a cap's centre, whose 64 faces share a
-            # corner, counted 531 for 23), so a list grown from it is sized again from the
+            # corner, counted 531 for 129), so a list grown from it is sized again from the
             # exact count
             if lst is not source and lst.oversized(needed, source):
                 fitted = source.grown(needed, self.effects)
