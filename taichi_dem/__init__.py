@@ -25,8 +25,10 @@ from .run.recorder import Recorder
 from .run.scene_runner import SceneRunner, Stage, run_scene
 
 from .core import old_paths as _old_paths
+from .core import source_positions as _source_positions
 
 _old_paths.install()
+_source_positions.install()
 
 
 def __getattr__(name):
