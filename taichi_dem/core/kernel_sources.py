@@ -15,8 +15,9 @@ operations, which this package's kernels call), :func:`install` keeps each funct
 lines once read, and gives each node its position without the wrapping (:func:`position`:
 the source line as it stands and the carets under the node; the first line of a node that
 spans several). Functions from any other file (a user's own, which may be edited and run
-again in one session) keep Taichi's own reading and positions. Nothing the compiler
-generates depends on either.
+again in one session) keep Taichi's own reading and positions. What the kernels compute
+depends on neither: only the text of error messages (and of the checks that debug mode
+compiles in) reads the positions.
 """
 import os
 
