@@ -25,10 +25,8 @@ from .run.recorder import Recorder
 from .run.scene_runner import SceneRunner, Stage, run_scene
 
 from .core import old_paths as _old_paths
-from .core import kernel_sources as _kernel_sources
 
 _old_paths.install()
-_kernel_sources.install()
 
 
 def __getattr__(name):
