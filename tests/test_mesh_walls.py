@@ -166,19 +166,65 @@ def test_head_on_vertex_impact_restitution_is_the_wall_closed_form():
 
 
 def test_fine_mesh_grows_the_list_and_a_huge_face_skips_the_grid():
-    """Triangles 1/10 of a grain (a grain lists dozens of features: the list grows past its
-    start capacity) and triangles 10^4 grains wide (left out of the grid, tested directly)
-    both give the plane's bounce."""
-    start = dict(position=(0.0001, 0.0002, 0.00102), velocity=(0.05, 0.0, -0.3))
-    plane = trajectory(one_grain(td.PlaneWall(), **start), 20, 20)
+    """Triangles 1/10 of a grain (a grain falling onto them from beyond reach lists dozens of
+    features: its list grows past its start capacity) and triangles 10^4 grains wide (left
+    out of the grid, tested directly) both give the plane's bounce."""
+    start = dict(position=(0.0001, 0.0002, 0.00125), velocity=(0.05, 0.0, -0.3))
+    plane = trajectory(one_grain(td.PlaneWall(), **start), 40, 20)
     fine = one_grain(td.MeshWall(*square(half=0.002, n=20)), **start)
-    got = trajectory(fine, 20, 20)
+    fine.build()
+    assert fine.contacts.mesh_lists.items[0].capacity == 8      # nothing within R + skin yet
+    got = trajectory(fine, 40, 20)
     assert fine.contacts.mesh_lists.items[0].capacity > 8
+    assert plane[:, 2].min() < 0.001 and plane[-1, 5] > 0       # it bounced within the run
     huge = one_grain(td.MeshWall(*square(half=10.0)), **start)
     huge.build()
     assert huge._meshes.meshes[0].n_large == 2
-    for mesh in (got, trajectory(huge, 20, 20)):
+    for mesh in (got, trajectory(huge, 40, 20)):
         np.testing.assert_allclose(mesh, plane, rtol=1e-11, atol=1e-14)
+
+
+def test_the_host_counts_the_features_within_reach_as_a_search_of_every_feature_does():
+    """``features_within`` (the host's count that sizes a grain's mesh list, found through
+    the triangle grid) against a search of every face, edge and vertex of a capped drum
+    mesh, for points inside, outside and near its edges and cap centres."""
+    from taichi_dem.walls.mesh_topology import (features_within, point_segment_distance,
+                                                point_triangle_distance, topology)
+    x, faces = cylinder(0.008, 0.006, segments=24, axis=(0, 1, 0))
+    top = topology(x, faces)
+    rng = np.random.default_rng(3)
+    cell = 0.0022
+    points = np.concatenate([rng.uniform(-0.0095, 0.0095, (3000, 3)),
+                             x[rng.integers(0, len(x), 300)] + rng.normal(0, 0.0006, (300, 3))])
+    reach = rng.uniform(0.0004, 0.0012, len(points))
+    every = np.zeros(len(points), dtype=int)
+    for tri in x[faces]:
+        every += point_triangle_distance(points, *(np.broadcast_to(c, points.shape) for c in tri)) < reach
+    for a, b in zip(top["edge_a"], top["edge_b"]):
+        every += point_segment_distance(points, np.broadcast_to(x[a], points.shape),
+                                        np.broadcast_to(x[b], points.shape)) < reach
+    every += (np.linalg.norm(points[:, None, :] - x[None], axis=2) < reach[:, None]).sum(axis=1)
+    assert every.max() >= 2 * 24 + 1            # some point sits at a cap's centre: its fan and spokes
+    assert (every > 0).sum() > 300
+    np.testing.assert_array_equal(features_within(points, reach, x, faces, cell), every)
+
+
+def test_each_mesh_list_starts_sized_for_the_features_a_grain_lists():
+    """The list a simulation starts with holds each grain's features (the device's build finds
+    as many as the host's count said), with the growth rule's headroom: a 64-flat drum 4 mm long, whose grains lie on its shell and caps, one at a cap's centre."""
+    from taichi_dem.scenes import drum
+    sim = drum.build(drum.DrumOptions(quiet=True, wall="mesh", drum_radius=0.01, length=0.004,
+                                      fill=0.3, segments=64))[0]
+    sim.build()
+    lst = sim.contacts.mesh_lists.items[0]
+    wall = sim.walls[sim._mesh_walls[0]]
+    snap = sim.snapshot()
+    cell = 2.0 * snap["radius"].max() + sim.skin
+    counted = wall.features_within(snap["position"], snap["radius"] + sim.skin, cell)
+    listed = sim._order.as_added(lst.count.to_numpy())      # in the order the grains were added
+    assert (counted > 0).sum() > 20 and counted.max() >= 2 * 64 + 1    # a cap's centre among them
+    np.testing.assert_array_equal(listed, counted)
+    assert lst.capacity == max(8, 4 * math.ceil(1.25 * counted.max() / 4))
 
 
 def fan_disc(radius, m):
@@ -192,9 +238,9 @@ def fan_disc(radius, m):
 def test_a_grain_at_a_fans_centre_lists_each_feature_once_and_compiles_one_step_kernel(monkeypatch):
     """A grain over the centre of a disc fanned into 64 triangles is within reach of its 64
     faces, their 64 spokes and the centre vertex, and of nothing else: 129 features. Its list
-    grows to the growth rule's size for 129 (x1.25 up to a multiple of 4: 164), not for a count
-    that took each feature again from every face that lends it (664), and a team of workers,
-    which builds its first lists in its step launch, compiles that kernel for this list alone."""
+    is sized for 129 (x1.25 up to a multiple of 4: 164), not for a count that took each
+    feature again from every face that lends it (664), and a team of workers, which builds
+    its first lists in its step launch, compiles that kernel for this list alone."""
     from taichi_dem.core import backend
     from taichi_dem.engine import step_kernels
     monkeypatch.setattr(backend, "WORKERS_FROM", 0)         # a team for one grain

@@ -88,7 +88,7 @@ def run(args):
         snap = sim.state.to_numpy()       # the phase kernels move the grains: put them back after
         t_loads = _per_call_us(lambda: loads(sim, sim.pool, sim.contacts.mesh_lists), calls, args.repeats)
         t_update = _per_call_us(lambda: update(sim, sim.pool, sim.contacts.mesh_lists), calls, args.repeats)
-        t_rebuild = _per_call_us(lambda: sim.contacts.grid.build(sim.state, sim.pool, sim.pool, True), 5, args.repeats)
+        t_rebuild = _per_call_us(lambda: sim.contacts.grid.build(sim.state, sim.pool, sim.pool, 1), 5, args.repeats)
         for key in ("position", "velocity", "angular_velocity"):
             getattr(sim.state, key).from_numpy(snap[key].astype(getattr(sim.state, key).to_numpy().dtype))
         sim.contacts.rebuild()

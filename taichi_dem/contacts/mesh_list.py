@@ -4,8 +4,8 @@ within reach, with their contact histories.
 Slot ``(i, k)``, ``k < count[i]``, holds a feature (face, edge or vertex:
 :mod:`taichi_dem.walls.mesh_topology`) within ``R_i + skin`` of grain i when the list
 was built, sorted by feature. The features are found through the mesh's grid of
-triangles (cells sized from the grains): the 27 cells around the grain's cell
-name the triangles near it, and each triangle within reach lends its face,
+triangles (cells sized from the grains): the cells that meet the cube of half
+side ``R_i + skin`` about the grain (2 or 3 a side) name the triangles near it, and each triangle within reach lends its face,
 edges and corners that are within reach, each once. Features farther than
 ``R_i + skin`` cannot touch the grain before it has moved ``skin`` relative to
 the mesh (the distance to a feature changes no faster than the grain moves),
@@ -22,6 +22,8 @@ import taichi as ti
 from ..core.field_groups import FieldGroup
 from ..walls.mesh_fields import N_FEATURES_PER_FACE
 from .pool import ContactPool, may_save, save_flag
+
+MIN_CAPACITY = 8          # features a grain's list holds at least
 
 
 @ti.data_oriented
@@ -61,10 +63,15 @@ class MeshContactList:
         self.go = g.scalar(ti.i32)                                 # 1: this launch rebuilds
         g.finalize()
 
+    @staticmethod
+    def capacity_for(needed: int) -> int:
+        """The capacity that holds ``needed`` features per grain with x1.25 headroom (a
+        multiple of 4, at least ``MIN_CAPACITY``)."""
+        return max(MIN_CAPACITY, int(math.ceil(needed * 1.25 / 4.0)) * 4)
+
     def grown_capacity(self, needed: int) -> int:
-        """The capacity of a list grown from this one for ``needed`` features per grain (x1.25
-        headroom, a multiple of 4)."""
-        return max(self.capacity + 4, int(math.ceil(needed * 1.25 / 4.0)) * 4)
+        """The capacity of a list grown from this one for ``needed`` features per grain."""
+        return max(self.capacity + 4, self.capacity_for(needed))
 
     def grown(self, needed: int, effects):
         """A larger list for ``needed`` features per grain."""
@@ -136,19 +143,23 @@ class MeshContactList:
             if save_flag(save_old) != 0:
                 self.save_lists(i)
         self.at_build[i] = c
-        home = mesh.cell_of(c)
+        # the cells that meet the cube of half side ``reach`` about the grain (2 or 3 a side,
+        # since reach < cell: a face within reach has a point there), then the faces too large
+        # for the grid
+        lo = mesh.cell_of(c - reach)
+        span = mesh.cell_of(c + reach) - lo + 1
+        n_cells = span[0] * span[1] * span[2]
         found = 0
-        # the faces in the 27 cells around the grain's, then the faces too large for the grid
-        for o in range(27 + ti.static(mesh.n_large)):
-            if o < 27:
-                nc = home + ti.Vector([o % 3 - 1, (o // 3) % 3 - 1, o // 9 - 1])
+        for o in range(n_cells + ti.static(mesh.n_large)):
+            if o < n_cells:
+                nc = lo + ti.Vector([o % span[0], (o // span[0]) % span[1], o // (span[0] * span[1])])
                 b = mesh.hash(nc)
                 for q in range(mesh.bucket_start[b], mesh.bucket_start[b + 1]):
                     cq = mesh.entry_cell[q]
                     if cq[0] == nc[0] and cq[1] == nc[1] and cq[2] == nc[2]:
                         found = self.add_face(i, found, mesh.entry_face[q], c, reach, mesh)
             else:
-                found = self.add_face(i, found, mesh.large_face[o - 27], c, reach, mesh)
+                found = self.add_face(i, found, mesh.large_face[o - n_cells], c, reach, mesh)
         ti.atomic_max(self.max_needed[None], found)
         kept = ti.min(found, self.capacity)
         self.count[i] = kept

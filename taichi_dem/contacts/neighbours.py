@@ -12,7 +12,7 @@ import taichi as ti
 
 from ..core import host_copies
 from .grid import HashGrid
-from .mesh_list import MeshContactList, build_mesh_list
+from .mesh_list import MIN_CAPACITY, MeshContactList, build_mesh_list
 from .pool import ContactPool
 from .grain_order import permute_pairs
 from ..core.workers import WHOLE
@@ -35,7 +35,7 @@ class NeighbourList:
     """The hashed grid and the contact pool of ``state``'s grains."""
 
     def __init__(self, state, periodic, effects, cell_size: float, skin: float, capacity: int,
-                 serial: bool, meshes=None, coef=None, mesh_capacity: int = 8, slots: int | None = None):
+                 serial: bool, meshes=None, coef=None, mesh_capacities=(), slots: int | None = None):
         self.state = state
         self.effects = effects
         self.skin = skin
@@ -44,8 +44,9 @@ class NeighbourList:
         self.meshes = meshes
         self.coef = coef                 # the coefficient field (its dt turns the meshes)
         n_meshes = 0 if meshes is None else meshes.n
-        self.mesh_lists = MeshLists(MeshContactList(state.n, mesh_capacity, state.real, effects)
-                                    for _ in range(n_meshes))
+        # per mesh, the features a grain's list holds to start with (MeshWall.features_within)
+        capacities = tuple(mesh_capacities) or (MIN_CAPACITY,) * n_meshes
+        self.mesh_lists = MeshLists(MeshContactList(state.n, c, state.real, effects) for c in capacities)
         self.rebuilds = 0
         # set by the engine for a CPU team: ``launch_rebuild(save_old)`` rebuilds the lists in a
         # launch of the step kernel, which holds the rebuild anyway (no rebuild kernel compiled
@@ -67,10 +68,11 @@ class NeighbourList:
                 return
             save_old = False            # the lists to carry are in the "previous build" buffers
         source = self.pool          # holds the previous lists and their history
-        needed = self.grid.build(self.state, source, source, save_old)
+        # save_old is a run-time argument, so one kernel serves rebuilds, re-sorts and resumes
+        needed = self.grid.build(self.state, source, source, int(save_old))
         while not self.pool.fits(needed):
             bigger = self.pool.grown(needed, int(self.pool.used[None]), self.effects)
-            needed = self.grid.build(self.state, bigger, source, False)
+            needed = self.grid.build(self.state, bigger, source, 0)
             if self.pool is not source:
                 self.pool.destroy()
             self.pool = bigger
@@ -79,21 +81,16 @@ class NeighbourList:
         self._rebuild_mesh_lists(save_old)
         self.rebuilds += 1
 
-    def size_mesh_lists(self):
-        """Build each mesh's list on the host, grown until every grain's features fit (before a
-        team's first lists, which its step launch builds)."""
-        self._rebuild_mesh_lists(save_old=True)
-
     def _rebuild_mesh_lists(self, save_old: bool):
         """Each mesh's list, grown until every grain's features fit."""
         items = list(self.mesh_lists.items)
         grew = False
         for w, source in enumerate(items):
-            needed = _build_mesh(w, self.state, self.meshes, self.coef, source, source, save_old, self.skin)
+            needed = _build_mesh(w, self.state, self.meshes, self.coef, source, source, int(save_old), self.skin)
             lst = source
             while needed > lst.capacity:
                 bigger = lst.grown(needed, self.effects)
-                needed = _build_mesh(w, self.state, self.meshes, self.coef, bigger, source, False, self.skin)
+                needed = _build_mesh(w, self.state, self.meshes, self.coef, bigger, source, 0, self.skin)
                 if lst is not source:
                     lst.destroy()
                 lst = bigger
@@ -103,7 +100,7 @@ class NeighbourList:
             # exact count
             if lst is not source and lst.oversized(needed, source):
                 fitted = source.grown(needed, self.effects)
-                needed = _build_mesh(w, self.state, self.meshes, self.coef, fitted, source, False, self.skin)
+                needed = _build_mesh(w, self.state, self.meshes, self.coef, fitted, source, 0, self.skin)
                 lst.destroy()
                 lst = fitted
             if lst is not source:
@@ -185,7 +182,7 @@ def _put_old(holder, count, slots, history, name: str):
 
 @ti.kernel
 def _build_mesh(w: ti.template(), state: ti.template(), meshes: ti.template(), coef: ti.template(),
-                lst: ti.template(), old: ti.template(), save_old: ti.template(), skin: ti.f64) -> ti.i32:
+                lst: ti.template(), old: ti.template(), save_old: ti.i32, skin: ti.f64) -> ti.i32:
     """Rebuild mesh ``w``'s list into ``lst`` (the mesh where the next launch starts);
     return the most features a grain needed."""
     lst.go[None] = 1

@@ -15,6 +15,7 @@ from ..contacts import grain_order
 from ..model import timestep
 from ..core.backend import serial_below
 from ..model.coefficients import CoefficientTable
+from ..contacts.mesh_list import MeshContactList
 from ..contacts.neighbours import NeighbourList
 from ..contacts.pool import pool_start_size
 from ..core.field_groups import FieldGroup
@@ -87,16 +88,18 @@ def build_fields(sim):
     sim._check_every = 8         # GPU: steps queued between rebuild launches (adapted per queue)
     sim._serial = n <= serial_below()
     rows, slots = pool_start_size(n, sim.contacts_per_grain, sim._pool_slots)
+    # each mesh list sized on the host for the features within reach now (a grain at the centre
+    # of a fanned end cap lists its 64 faces and their spokes): a list that grows compiles the
+    # kernels that build and read it again, and a team's step kernel holds them
+    mesh_capacities = [MeshContactList.capacity_for(int(w.features_within(pos, rad + sim.skin, cell_size)
+                                                        .max(initial=0)))
+                       for w in sim._meshes.walls]
     sim.contacts = NeighbourList(sim.state, sim.periodic, sim.effects, cell_size, sim.skin,
-                                  rows, sim._serial, meshes=sim._meshes, coef=sim.coef, slots=slots)
+                                  rows, sim._serial, meshes=sim._meshes, coef=sim.coef, slots=slots,
+                                  mesh_capacities=mesh_capacities)
     if sim._on_cpu and workers > 1:
         sim.contacts.launch_rebuild = host_stepper.launch_rebuild_of(sim)
     sim._built = True
-    if sim.contacts.launch_rebuild is not None and sim._meshes.n:
-        # a team builds its first lists in its step launch, compiled for the lists' fields: size
-        # the mesh lists first (a grain at the centre of a fanned end cap lists its 64 faces and
-        # their edges), so that their growth does not compile the step kernel twice
-        sim.contacts.size_mesh_lists()
     sim.contacts.rebuild(save_old=True)
     if not sim._resuming:
         warn_initial_overlaps(sim.pool, sim.state.to_numpy(), sim.periodic, ids=sim._ids)

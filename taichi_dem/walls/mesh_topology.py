@@ -52,6 +52,13 @@ def topology(x: np.ndarray, faces: np.ndarray) -> dict:
     }
 
 
+def point_segment_distance(p, a, b):
+    """Distance [m] from points ``p`` (M, 3) to segments ``(a, b)`` (M, 3 each)."""
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    return np.linalg.norm(p - a - t[:, None] * d, axis=1)
+
+
 def point_triangle_distance(p, a, b, c):
     """Distance [m] from points ``p`` (M, 3) to triangles ``(a, b, c)`` (M, 3 each)."""
     n = np.cross(b - a, c - a)
@@ -60,10 +67,8 @@ def point_triangle_distance(p, a, b, c):
     inside = np.ones(len(p), dtype=bool)
     edge_dist = np.full(len(p), np.inf)
     for u, v in ((a, b), (b, c), (c, a)):
-        d = v - u
-        inside &= np.einsum("ij,ij->i", p - u, np.cross(n, d)) >= 0
-        t = np.clip(np.einsum("ij,ij->i", p - u, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
-        edge_dist = np.minimum(edge_dist, np.linalg.norm(p - u - t[:, None] * d, axis=1))
+        inside &= np.einsum("ij,ij->i", p - u, np.cross(n, v - u)) >= 0
+        edge_dist = np.minimum(edge_dist, point_segment_distance(p, u, v))
     return np.where(inside, np.abs(h), edge_dist)
 
 
@@ -150,17 +155,16 @@ def _cell_keys(cells: np.ndarray) -> np.ndarray:
     return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
 
 
-def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
-    """Distance [m] from each point (P, 3) to the mesh, exact up to ``cell`` [m] (farther
-    points get ``inf``): the faces are found through the cells of ``triangle_cells``."""
+def _near_faces(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float):
+    """Batches of ``(point, face)`` index pairs, each pair once: every face that comes within
+    ``cell`` [m] of a point (found through the 27 cells of ``triangle_cells`` around it), and
+    some farther."""
     large = large_faces(x, faces, cell)
-    best = np.full(len(points), np.inf)
     for f in np.flatnonzero(large):
-        corner = [np.broadcast_to(x[faces[f, k]], points.shape) for k in range(3)]
-        best = np.minimum(best, point_triangle_distance(points, *corner))
+        yield np.arange(len(points)), np.full(len(points), f)
     small = np.flatnonzero(~large)
     if not len(small):
-        return np.where(best <= cell, best, np.inf)
+        return
     face, cells = triangle_cells(x, faces[small], cell)
     face = small[face]
     keys = _cell_keys(cells)
@@ -168,18 +172,54 @@ def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell:
     keys, face = keys[order], face[order]
     home = np.floor(points / cell).astype(np.int64)
     offsets = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
-    best = np.where(best <= cell, best, np.inf)
+    batches = []
     for o in offsets:
         q = _cell_keys(home + o)
         lo, hi = np.searchsorted(keys, q, "left"), np.searchsorted(keys, q, "right")
         counts = hi - lo
         point = np.repeat(np.arange(len(points)), counts)
         entry = np.repeat(lo - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+        batches.append(point * len(faces) + face[entry])
+    # a face met in several cells around a point, once
+    pairs = np.unique(np.concatenate(batches))
+    yield pairs // len(faces), pairs % len(faces)
+
+
+def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
+    """Distance [m] from each point (P, 3) to the mesh, exact up to ``cell`` [m] (farther
+    points get ``inf``)."""
+    best = np.full(len(points), np.inf)
+    for point, face in _near_faces(points, x, faces, cell):
         if len(point):
-            f = faces[face[entry]]
+            f = faces[face]
             d = point_triangle_distance(points[point], x[f[:, 0]], x[f[:, 1]], x[f[:, 2]])
             np.minimum.at(best, point, np.where(d <= cell, d, np.inf))
     return best
+
+
+def features_within(points: np.ndarray, reach: np.ndarray, x: np.ndarray, faces: np.ndarray,
+                    cell: float) -> np.ndarray:
+    """How many of the mesh's features (faces, edges, vertices) are within ``reach`` [m]
+    (P,) of each point (P, 3), for ``reach <= cell`` [m]: what a grain's mesh list holds."""
+    top = topology(x, faces)
+    n_faces, n_edges = len(faces), len(top["edge_a"])
+    n_features = n_faces + n_edges + len(x)
+    found = []                                   # point * n_features + feature, repeats allowed
+    for point, face in _near_faces(points, x, faces, cell):
+        f = faces[face]
+        p, r = points[point], reach[point]
+        near = point_triangle_distance(p, x[f[:, 0]], x[f[:, 1]], x[f[:, 2]]) < r
+        point, face, f, p, r = point[near], face[near], f[near], p[near], r[near]
+        # a feature within reach is a face within reach, or an edge or corner of one
+        found.append(point * n_features + face)
+        for k in range(3):
+            e = top["face_edge"][face, k]
+            d = point_segment_distance(p, x[top["edge_a"][e]], x[top["edge_b"][e]])
+            found.append((point * n_features + n_faces + e)[d < r])
+            d = np.linalg.norm(p - x[f[:, k]], axis=1)
+            found.append((point * n_features + n_faces + n_edges + f[:, k])[d < r])
+    pairs = np.unique(np.concatenate(found)) if found else np.zeros(0, np.int64)
+    return np.bincount(pairs // n_features, minlength=len(points))
 
 
 def enclosed(points: np.ndarray, x: np.ndarray, faces: np.ndarray, chunk: int = 1 << 22) -> np.ndarray:

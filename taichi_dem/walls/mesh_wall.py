@@ -130,6 +130,14 @@ class MeshWall:
             return cut, "cutting into"
         return enclosed(position - at, self.vertices - at, self.faces), "inside the solid of"
 
+    def features_within(self, position, reach, cell):
+        """Per grain (``position`` (N, 3) [m], the mesh as built), how many of the mesh's
+        features are within ``reach`` (N,) [m] (``<= cell``): the length of its mesh list."""
+        from .mesh_topology import features_within
+        at = np.asarray(self.center)
+        return features_within(position - at, np.asarray(reach, dtype=float), self.vertices - at,
+                               self.faces, cell)
+
     def record(self) -> dict:
         """JSON-able fields (vertices and faces as nested lists; floats round-trip exactly)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
