@@ -9,7 +9,9 @@ side ``R_i + skin`` about the grain (2 or 3 a side) name the triangles near it, 
 edges and corners that are within reach, each once. Features farther than
 ``R_i + skin`` cannot touch the grain before it has moved ``skin`` relative to
 the mesh (the distance to a feature changes no faster than the grain moves),
-so a grain that has moved that far in the mesh's frame asks for a rebuild.
+so a grain that has moved that far in the mesh's frame asks for a rebuild. Each slot
+also keeps the feature's distance at the build (``gap``): a step tests only the
+features that the grain may touch since (``forces.mesh_loads``).
 
 History per slot (``xi_t``, ``theta_r``, ``theta_tw``, as the grain pairs have),
 carried to the new slot of the same feature by each rebuild; the list grows as
@@ -44,6 +46,7 @@ class MeshContactList:
         shape = (n, capacity)
         self.count = g.scalar(ti.i32, (n,))
         self.feature = g.scalar(ti.i32, shape)                     # feature id, ascending
+        self.gap = g.scalar(real, shape)                           # its distance from the grain centre at the build [m]
         self.at_build = g.vector(real, (n,))                       # grain centre in the mesh's frame at the build [m]
         self.xi_t = g.vector(real, shape) if self.tangential else None           # [m]
         self.theta_r = g.vector(real, shape) if self.rolling_history else None   # [rad]
@@ -114,8 +117,9 @@ class MeshContactList:
                     here[i, k] = value
 
     @ti.func
-    def add(self, i, found, feature):
-        """Put ``feature`` in grain i's list unless it is there; return the new count."""
+    def add(self, i, found, feature, gap):
+        """Put ``feature``, ``gap`` [m] from the grain, in grain i's list unless it is there;
+        return the new count."""
         seen = False
         for k in range(ti.min(found, self.capacity)):
             if self.feature[i, k] == feature:
@@ -123,6 +127,7 @@ class MeshContactList:
         if not seen:
             if found < self.capacity:
                 self.feature[i, found] = feature
+                self.gap[i, found] = gap
             found += 1
         return found
 
@@ -132,8 +137,9 @@ class MeshContactList:
         if mesh.face_distance(f, c) < reach:
             for m in range(N_FEATURES_PER_FACE):
                 feature = mesh.feature_of_face(f, m)
-                if mesh.feature_distance(feature, c) < reach:
-                    found = self.add(i, found, feature)
+                gap = mesh.feature_distance(feature, c)
+                if gap < reach:
+                    found = self.add(i, found, feature, gap)
         return found
 
     @ti.func
@@ -165,11 +171,14 @@ class MeshContactList:
         self.count[i] = kept
         for k in range(1, kept):             # insertion sort, ascending
             v = self.feature[i, k]
+            v_gap = self.gap[i, k]
             m = k - 1
             while m >= 0 and self.feature[i, m] > v:
                 self.feature[i, m + 1] = self.feature[i, m]
+                self.gap[i, m + 1] = self.gap[i, m]
                 m -= 1
             self.feature[i, m + 1] = v
+            self.gap[i, m + 1] = v_gap
         self.carry_history(i, old)
 
 

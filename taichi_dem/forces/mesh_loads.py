@@ -25,6 +25,13 @@ def mesh_loads(i, mesh_turns, state: ti.template(), meshes: ti.template(), lists
         centre = meshes.to_mesh(w, r_i, cos_t, sin_t)
         omega = meshes.omega[w]
         axis = meshes.axis[w]
+        # a listed feature was ``gap`` from the centre at the list's build, and the distance to
+        # it changes no faster than the centre moves: one with gap - moved > radius cannot
+        # touch, and is not tested (most listed features do not touch: 46 of 625 in a small
+        # drum). The margin is the rounding's, so a slot tested or not says the same.
+        moved = (centre - lst.at_build[i]).norm()
+        eps = ti.static(1.2e-7 if state.real == ti.f32 else 2.3e-16)
+        beyond = radius_i + moved + 16 * eps * (centre.norm() + radius_i)
         # contacts that end at this step hand their springs on before any load is computed,
         # so that the contact taking them over (a grain crossing onto the next face) loads
         # with them at this same step, as on one smooth surface: each slot is tested once,
@@ -33,10 +40,13 @@ def mesh_loads(i, mesh_turns, state: ti.template(), meshes: ti.template(), lists
         if ti.static(lst.has_history):
             ended = False
             for k in range(lst.count[i]):
-                delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
+                delta, n_mesh = _no_contact(state.real)
+                if lst.gap[i, k] < beyond:
+                    delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
                 lst.touch_now[i, k] = ti.Vector([n_mesh[0], n_mesh[1], n_mesh[2], delta])
-                if delta <= 0 and _held(lst, i, k):
-                    ended = True
+                if delta <= 0:                 # (a branch: the histories are read only here)
+                    if _held(lst, i, k):
+                        ended = True
             if ended:
                 hand_over_histories(i, centre, mesh, lst)
         for k in range(lst.count[i]):
@@ -46,7 +56,8 @@ def mesh_loads(i, mesh_turns, state: ti.template(), meshes: ti.template(), lists
                 now = lst.touch_now[i, k]
                 delta, n_mesh = now[3], ti.Vector([now[0], now[1], now[2]])
             else:
-                delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
+                if lst.gap[i, k] < beyond:
+                    delta, n_mesh = mesh.feature_contact(lst.feature[i, k], centre, radius_i)
             if delta > 0:
                 n = meshes.to_world(w, n_mesh, cos_t, sin_t)
                 v_wall = rigid_velocity(omega, axis, meshes.center[w], r_i - radius_i * n)
@@ -54,6 +65,12 @@ def mesh_loads(i, mesh_turns, state: ti.template(), meshes: ti.template(), lists
                 force += f
                 torque += t
     return force, torque
+
+
+@ti.func
+def _no_contact(real: ti.template()):
+    """``(delta, n)`` of a feature that does not touch, as ``MeshGeometry.feature_contact`` gives it."""
+    return ti.cast(-1, real), ti.Vector([0, 0, 1], dt=real)
 
 
 @ti.func
