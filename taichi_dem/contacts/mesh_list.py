@@ -134,12 +134,20 @@ class MeshContactList:
     @ti.func
     def add_face(self, i, found, f, c, reach, mesh: ti.template()):
         """Grain i's list with face ``f``'s features within ``reach`` of ``c`` added."""
-        if mesh.face_distance(f, c) < reach:
-            for m in range(N_FEATURES_PER_FACE):
-                feature = mesh.feature_of_face(f, m)
-                gap = mesh.feature_distance(feature, c)
-                if gap < reach:
-                    found = self.add(i, found, feature, gap)
+        h = mesh.face_height(f, c)
+        if h * h < reach * reach:                # the plane first: most faces met are beyond it
+            d = mesh.face_distance(f, c)
+            if d < reach:
+                listed = found
+                found = self.add(i, found, f, d)
+                # a face met again (in another cell of the grain's) lent its edges and corners
+                # the first time: only a face new to the list lends them
+                if found > listed:
+                    for m in range(1, N_FEATURES_PER_FACE):
+                        feature = mesh.feature_of_face(f, m)
+                        gap = mesh.feature_distance(feature, c)
+                        if gap < reach:
+                            found = self.add(i, found, feature, gap)
         return found
 
     @ti.func
