@@ -211,7 +211,8 @@ def test_the_host_counts_the_features_within_reach_as_a_search_of_every_feature_
 
 def test_each_mesh_list_starts_sized_for_the_features_a_grain_lists():
     """The list a simulation starts with holds each grain's features (the device's build finds
-    as many as the host's count said), with the growth rule's headroom: a 64-flat drum 4 mm long, whose grains lie on its shell and caps, one at a cap's centre."""
+    as many as the host's count said), with the growth rule's headroom: a 64-flat drum 4 mm
+    long, whose grains lie on its shell and caps, one at a cap's centre."""
     from taichi_dem.scenes import drum
     sim = drum.build(drum.DrumOptions(quiet=True, wall="mesh", drum_radius=0.01, length=0.004,
                                       fill=0.3, segments=64))[0]

@@ -110,9 +110,10 @@ class HashGrid:
               save_old: ti.i32) -> ti.i32:
         """Rebuild every grain's partner list into ``pool``; return the largest count needed.
 
-        ``old`` holds the previous lists in its ``old_*`` buffers (saved first
-        when ``save_old`` is 1: a run-time flag, so that one kernel serves both); ``pool.fits(returned)`` says whether the pool must grow (a row
-        too short, or more pairs than ``pool.slots``).
+        ``old`` holds the previous lists in its ``old_*`` buffers (saved first when
+        ``save_old`` is 1: a run-time flag, so that one kernel serves both);
+        ``pool.fits(returned)`` says whether the pool must grow (a row too short, or more
+        pairs than ``pool.slots``).
         """
         self.go[None] = 1
         self.max_needed[None] = 0

@@ -5,8 +5,9 @@ Slot ``(i, k)``, ``k < count[i]``, holds a feature (face, edge or vertex:
 :mod:`taichi_dem.walls.mesh_topology`) within ``R_i + skin`` of grain i when the list
 was built, sorted by feature. The features are found through the mesh's grid of
 triangles (cells sized from the grains): the cells that meet the cube of half
-side ``R_i + skin`` about the grain (2 or 3 a side) name the triangles near it, and each triangle within reach lends its face,
-edges and corners that are within reach, each once. Features farther than
+side ``R_i + skin`` about the grain (2 or 3 a side) name the triangles near it,
+and each triangle within reach lends its face, edges and corners that are within
+reach, each once. Features farther than
 ``R_i + skin`` cannot touch the grain before it has moved ``skin`` relative to
 the mesh (the distance to a feature changes no faster than the grain moves),
 so a grain that has moved that far in the mesh's frame asks for a rebuild. Each slot
@@ -46,7 +47,7 @@ class MeshContactList:
         shape = (n, capacity)
         self.count = g.scalar(ti.i32, (n,))
         self.feature = g.scalar(ti.i32, shape)                     # feature id, ascending
-        self.gap = g.scalar(real, shape)                           # its distance from the grain centre at the build [m]
+        self.gap = g.scalar(real, shape)                           # its distance from the centre at the build [m]
         self.at_build = g.vector(real, (n,))                       # grain centre in the mesh's frame at the build [m]
         self.xi_t = g.vector(real, shape) if self.tangential else None           # [m]
         self.theta_r = g.vector(real, shape) if self.rolling_history else None   # [rad]
