@@ -156,9 +156,9 @@ def _cell_keys(cells: np.ndarray) -> np.ndarray:
 
 
 def _near_faces(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float):
-    """Batches of ``(point, face)`` index pairs, each pair once: every face that comes within
-    ``cell`` [m] of a point (found through the 27 cells of ``triangle_cells`` around it), and
-    some farther."""
+    """Batches of ``(point, face)`` index pairs: every face that comes within ``cell`` [m] of a
+    point (found through the 27 cells of ``triangle_cells`` around it), and some farther; a
+    face met in several of those cells comes once in each batch that meets it."""
     large = large_faces(x, faces, cell)
     for f in np.flatnonzero(large):
         yield np.arange(len(points)), np.full(len(points), f)
@@ -172,17 +172,13 @@ def _near_faces(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: floa
     keys, face = keys[order], face[order]
     home = np.floor(points / cell).astype(np.int64)
     offsets = np.array([[i, j, k] for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)])
-    batches = []
-    for o in offsets:
+    for o in offsets:           # one batch per offset, so a large fill's pairs are never all held
         q = _cell_keys(home + o)
         lo, hi = np.searchsorted(keys, q, "left"), np.searchsorted(keys, q, "right")
         counts = hi - lo
         point = np.repeat(np.arange(len(points)), counts)
         entry = np.repeat(lo - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
-        batches.append(point * len(faces) + face[entry])
-    # a face met in several cells around a point, once
-    pairs = np.unique(np.concatenate(batches))
-    yield pairs // len(faces), pairs % len(faces)
+        yield point, face[entry]
 
 
 def distance_to_mesh(points: np.ndarray, x: np.ndarray, faces: np.ndarray, cell: float) -> np.ndarray:
