@@ -78,8 +78,10 @@ def wall_loads(i, plane_turns, state: ti.template(), walls: ti.template(), coef:
         if ti.static(walls.drum_end_walls[d]):
             z = (r_i - center).dot(axis)
             half = walls.drum[d].half_length
-            for side in ti.static(range(2)):
-                sign = ti.static(1 - 2 * side)          # +1: the -length/2 wall, normal +axis
+            # a run-time loop, not unrolled: both end walls share one copy of the contact law,
+            # which the step kernel would otherwise compile twice (sign * z is exact either way)
+            for side in range(2):
+                sign = ti.cast(1 - 2 * side, state.real)   # +1: the -length/2 wall, normal +axis
                 n_end = sign * axis
                 delta_end = radius_i - (half + sign * z)
                 v_end = rigid_velocity(omega, axis, center, r_i - radius_i * n_end)
