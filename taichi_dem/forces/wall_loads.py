@@ -68,25 +68,25 @@ def wall_loads(i, plane_turns, state: ti.template(), walls: ti.template(), coef:
         axis = walls.drum[d].axis
         omega = walls.drum[d].omega
         slot = ti.static(walls.drum_slot[d])
-        c = coef[ti.static(walls.drum_row[d])]
-        # cylindrical shell
-        delta, n = shell_overlap(center, axis, walls.drum[d].radius, r_i, radius_i)
-        v_wall = rigid_velocity(omega, axis, center, r_i - radius_i * n)
-        f, t = wall_contact(i, slot, delta, n, v_wall, omega * axis, state, walls, c, fx)
-        force += f
-        torque += t
-        if ti.static(walls.drum_end_walls[d]):
-            z = (r_i - center).dot(axis)
-            half = walls.drum[d].half_length
-            # a run-time loop, not unrolled: both end walls share one copy of the contact law,
-            # which the step kernel would otherwise compile twice (sign * z is exact either way)
-            for side in range(2):
-                sign = ti.cast(1 - 2 * side, state.real)   # +1: the -length/2 wall, normal +axis
-                n_end = sign * axis
-                delta_end = radius_i - (half + sign * z)
-                v_end = rigid_velocity(omega, axis, center, r_i - radius_i * n_end)
-                f, t = wall_contact(i, slot + 1 + side, delta_end, n_end, v_end, omega * axis,
-                                     state, walls, coef[ti.static(walls.drum_end_row[d])], fx)
-                force += f
-                torque += t
+        shell_row = ti.static(walls.drum_row[d])
+        end_row = ti.static(walls.drum_end_row[d])
+        z = (r_i - center).dot(axis)
+        half = walls.drum[d].half_length
+        # the shell (0) and the end walls (1, 2) as a run-time loop, not unrolled: they share
+        # one copy of the contact law, which the step kernel would otherwise compile three times
+        for s in range(ti.static(3 if walls.drum_end_walls[d] else 1)):
+            delta = ti.cast(0, state.real)
+            n = axis * 0
+            row = shell_row
+            if s == 0:
+                delta, n = shell_overlap(center, axis, walls.drum[d].radius, r_i, radius_i)
+            else:
+                sign = ti.cast(3 - 2 * s, state.real)      # +1: the -length/2 wall, normal +axis
+                n = sign * axis
+                delta = radius_i - (half + sign * z)
+                row = end_row
+            v_wall = rigid_velocity(omega, axis, center, r_i - radius_i * n)
+            f, t = wall_contact(i, slot + s, delta, n, v_wall, omega * axis, state, walls, coef[row], fx)
+            force += f
+            torque += t
     return force, torque
