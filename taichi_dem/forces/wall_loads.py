@@ -43,26 +43,37 @@ def wall_loads(i, plane_turns, state: ti.template(), walls: ti.template(), coef:
     torque = zero
     r_i = state.position[i]
     radius_i = state.radius[i]
-    for w in ti.static(range(walls.n_planes)):
-        point = walls.plane[w].point
-        normal = walls.plane[w].normal
-        v_wall = zero
-        omega_wall = zero
-        if ti.static(walls.plane_turn[w] >= 0):
-            # a turning plane: its point and normal turned about its axis, its velocity there
-            k = ti.static(walls.plane_turn[w])
-            turning = walls.turning_planes
-            cos_t, sin_t = plane_turns[k, 0], plane_turns[k, 1]
-            centre = turning.center[k]
-            point = centre + turning.to_world(k, point - centre, cos_t, sin_t)
-            normal = turning.to_world(k, normal, cos_t, sin_t)
-            omega_wall = turning.omega[k] * turning.axis[k]
-            v_wall = omega_wall.cross(r_i - radius_i * normal - centre)
-        c = coef[ti.static(walls.plane_row[w])]
-        f, t = wall_contact(i, w, plane_overlap(point, normal, r_i, radius_i),
-                             normal, v_wall, omega_wall, state, walls, c, fx)
-        force += f
-        torque += t
+    for lo, hi in ti.static(walls.plane_runs):
+        if ti.static(hi - lo > 1):
+            # static planes lo..hi-1 with one coefficient row: a run-time loop, so that they
+            # share one copy of the contact law (the step kernel would compile one per plane)
+            for w in range(lo, hi):
+                normal = walls.plane[w].normal
+                f, t = wall_contact(i, w, plane_overlap(walls.plane[w].point, normal, r_i, radius_i),
+                                     normal, zero, zero, state, walls, coef[ti.static(walls.plane_row[lo])], fx)
+                force += f
+                torque += t
+        else:
+            w = ti.static(lo)
+            point = walls.plane[w].point
+            normal = walls.plane[w].normal
+            v_wall = zero
+            omega_wall = zero
+            if ti.static(walls.plane_turn[w] >= 0):
+                # a turning plane: its point and normal turned about its axis, its velocity there
+                k = ti.static(walls.plane_turn[w])
+                turning = walls.turning_planes
+                cos_t, sin_t = plane_turns[k, 0], plane_turns[k, 1]
+                centre = turning.center[k]
+                point = centre + turning.to_world(k, point - centre, cos_t, sin_t)
+                normal = turning.to_world(k, normal, cos_t, sin_t)
+                omega_wall = turning.omega[k] * turning.axis[k]
+                v_wall = omega_wall.cross(r_i - radius_i * normal - centre)
+            c = coef[ti.static(walls.plane_row[w])]
+            f, t = wall_contact(i, w, plane_overlap(point, normal, r_i, radius_i),
+                                 normal, v_wall, omega_wall, state, walls, c, fx)
+            force += f
+            torque += t
     for d in ti.static(range(walls.n_drums)):
         center = walls.drum[d].center
         axis = walls.drum[d].axis

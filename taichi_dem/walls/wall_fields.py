@@ -38,6 +38,18 @@ class WallSet:
         self.turning_planes = plane_motion
         self.plane_turn = tuple(int(np.cumsum([p.turns for p in self.planes])[w] - 1) if p.turns else -1
                                 for w, p in enumerate(self.planes))
+        # the planes in runs (lo, hi), in order: consecutive static planes with one coefficient
+        # row make one run (their loads a run-time loop in forces/wall_loads.py), any other
+        # plane a run of its own
+        runs = []
+        for w in range(self.n_planes):
+            joins = (runs and self.plane_turn[w] < 0 and self.plane_turn[w - 1] < 0
+                     and self.plane_row[w] == self.plane_row[w - 1])
+            if joins:
+                runs[-1] = (runs[-1][0], w + 1)
+            else:
+                runs.append((w, w + 1))
+        self.plane_runs = tuple(runs)
         # surface slots: planes first, then 3 (or 1) per drum
         self.drum_slot = []
         slot = self.n_planes
