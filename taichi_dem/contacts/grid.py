@@ -128,11 +128,11 @@ class HashGrid:
 
         ``plan`` runs the loops: ``WHOLE``, each a top-level loop of the kernel (``w = 0``);
         or a :class:`~taichi_dem.core.workers.WorkerTeam`, whose worker ``w`` runs its share of
-        each loop and meets the others after it (a rebuild inside the CPU step launch).
+        each loop and meets the others after it (the rebuild loop of the CPU step kernel).
         ``max_needed`` must be zeroed before (by one worker, before a barrier)."""
         serial = ti.static(self.serial)
         # 1. keep the previous lists and their history (``save_old``: True, False, or a run-time
-        #    0 / 1, as a rebuild inside the CPU step launch gets it)
+        #    0 / 1, as the rebuild loop of the CPU step kernel gets it)
         if ti.static(may_save(save_old)):
             save = save_flag(save_old)
             lo_s, hi_s = plan.span(w, self.n)

@@ -2,9 +2,9 @@
 
 ``step(sim, n)`` runs ``n`` steps: on the CPU, launches of the worker kernel
 (``step_kernels.advance_workers``), each running steps until a non-finite state is
-flagged or a step asks for a rebuild that the launch cannot do (a team of two or
-more workers rebuilds in the launch unless the lists outgrow the pool; one worker
-leaves every rebuild to the host); on a GPU, queues of step and rebuild launches
+flagged or a step asks for a rebuild (a team of two or more workers rebuilds at the
+start of the next launch, unless the lists outgrow the pool; one worker leaves every
+rebuild to the host); on a GPU, queues of step and rebuild launches
 with one read-back (``advance_queued``). Between launches it counts the steps and rebuilds done,
 writes the turning walls' motion for the next launch, re-sorts the grains every
 ``sort_every`` steps, grows the neighbour lists, and stops the run with
@@ -54,16 +54,23 @@ def step(sim, n: int):
 
 
 def advance_workers(sim, batch: int, rebuild_first: int = 0) -> int:
-    """One launch of the CPU workers: up to ``batch`` steps, after a rebuild of the lists if
-    ``rebuild_first`` (``step_kernels.SAVING`` / ``FROM_SAVED``); the kernel's code (steps done
-    * 4 + flags)."""
-    code = step_kernels.advance_workers(sim, sim.contacts.grid, sim.pool, sim.contacts.mesh_lists, batch,
-                                        rebuild_first)
-    if code < 0:
-        raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
-                           "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
-    sim.contacts.rebuilds += int(sim._device_rebuilds[None])
-    return code
+    """Launches of the CPU workers: up to ``batch`` steps, after a rebuild of the lists if
+    ``rebuild_first`` (``step_kernels.SAVING`` / ``FROM_SAVED``); steps done * 4 + flags.
+    After a step that asked a team for a rebuild, the next launch rebuilds first (saving the
+    lists) and steps on, so a team's rebuild comes right after the step that asked, as one
+    worker's comes from the host."""
+    done = 0
+    while True:
+        code = step_kernels.advance_workers(sim, sim.contacts.grid, sim.pool, sim.contacts.mesh_lists,
+                                            batch - done, rebuild_first)
+        if code < 0:
+            raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
+                               "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
+        sim.contacts.rebuilds += int(sim._device_rebuilds[None])
+        done += code >> 3
+        if code & 7 != step_kernels.ASKED:
+            return done * 4 + (code & 3)
+        rebuild_first = step_kernels.SAVING
 
 
 def launch_rebuild_of(sim):

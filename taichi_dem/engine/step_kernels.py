@@ -13,12 +13,13 @@ Two drivers run the phases, with the same arithmetic per grain (so the same
 bits):
 
 * :func:`advance_workers` (CPU): one launch runs up to ``max_steps`` steps
-  with a team of workers (:mod:`taichi_dem.core.workers`); after a step that asks
-  for a rebuild a team of two or more rebuilds the lists together (each its share of every
-  loop of the rebuild, meeting after each), so the launch, and the threads,
-  keep going (one worker stops and the host rebuilds). It stops after a step
-  with a non-finite state, or a rebuild whose lists no longer fit the pool (the
-  host grows it);
+  with a team of workers (:mod:`taichi_dem.core.workers`), until a step asks for a
+  rebuild. A team of two or more rebuilds the lists together (each its share of every
+  loop of the rebuild, meeting after each) in the first of the kernel's two top-level
+  loops, before the steps, when the launch is asked to (``rebuild_first``): the host
+  launches again at once after a step that asked. One worker leaves the rebuild to the
+  host. A launch stops after a step with a non-finite state, or after a rebuild whose
+  lists no longer fit the pool (the host grows it);
 * :func:`advance_queued` and :func:`rebuild_queued` (GPU, Vulkan, Metal): the
   host queues step launches (two parallel loops each) with a rebuild launch
   after every few of them, up to ``GPU_QUEUE`` steps, and reads the flags back
@@ -29,9 +30,11 @@ bits):
   as on the CPU. A non-finite state, or lists that no longer fit the pool, keep
   their flag up, so the host sees the state of the step that raised it.
 
-Both return ``steps_done * 4 + flags`` (``REBUILD = 1``: lists that no longer fit
-the pool, ``NONFINITE = 2``; -1: the workers' barrier gave up); the queue also
-gives the rebuilds it ran, the workers leave theirs in ``sim._device_rebuilds``.
+The queue returns ``steps_done * 4 + flags`` (``REBUILD = 1``: lists that no longer fit
+the pool, ``NONFINITE = 2``) and the rebuilds it ran; the workers return ``steps_done * 8 +
+flags``, where ``ASKED = 4`` (a team: a step asked for a rebuild, which the next launch does
+first), REBUILD is also one worker's ask, and -1 means the workers' barrier gave up. They
+leave their rebuilds in ``sim._device_rebuilds``.
 """
 import taichi as ti
 
@@ -44,6 +47,7 @@ from ..core.workers import STRIDE, WHOLE
 
 REBUILD = 1
 NONFINITE = 2
+ASKED = 4           # advance_workers, a team: a step asked for a rebuild (the host launches again)
 SAVING = 1          # advance_workers' rebuild_first: save the lists, then rebuild
 FROM_SAVED = 2      # rebuild from the lists in the "previous build" buffers
 
@@ -158,59 +162,57 @@ def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template
 @ti.kernel
 def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template(), meshes: ti.template(),
                     max_steps: ti.i32, rebuild_first: ti.i32) -> ti.i32:
-    """Up to ``max_steps`` steps on the CPU, rebuilding the lists where a step asks for it;
-    stops after a step that raised a non-finite flag or whose lists no longer fit.
-    ``rebuild_first`` (a team only): rebuild the lists before the first step (and with
-    ``max_steps = 0``, only that): :data:`SAVING` the lists first, or :data:`FROM_SAVED`
-    lists the host put in the "previous build" buffers (a resumed or re-sorted run)."""
+    """Up to ``max_steps`` steps on the CPU; stops after a step that asks for a rebuild, or
+    raised a non-finite flag. ``rebuild_first`` (a team only): rebuild the lists before the
+    first step (and with ``max_steps = 0``, only that): :data:`SAVING` the lists first, or
+    :data:`FROM_SAVED` lists the host put in the "previous build" buffers (a resumed or
+    re-sorted run); lists that no longer fit take no step. Returns ``steps * 8 + flags``."""
     team = sim._team
     team.start()
     sim._device_rebuilds[None] = 0
+    if ti.static(team.workers > 1):
+        # the rebuild, in a top-level loop of its own: inlined into the steps' loop, it made
+        # the step kernel slower to compile than the two loops apart
+        for t in range(team.workers * STRIDE):
+            if t % STRIDE == 0:
+                w = t // STRIDE
+                if rebuild_first != 0:
+                    save_old = 1 if rebuild_first == SAVING else 0
+                    if rebuild_in_launch(sim, grid, pool, meshes, w, 0, save_old) == 0:
+                        if w == 0:
+                            sim._rebuild_flag[None] = 2     # the lists were cut: the host grows the pool
     for t in range(team.workers * STRIDE):
         if t % STRIDE == 0:
             w = t // STRIDE
             lo, hi = team.span(w, sim.state.n)
             done = 0
-            running = 1
-            pending = 0          # a team: rebuild the lists before the next step (SAVING / FROM_SAVED)
-            if ti.static(team.workers > 1):
-                pending = rebuild_first
+            # read by every worker before its first barrier here; written after it
+            running = 1 if sim._rebuild_flag[None] == 0 and max_steps > 0 else 0
             while running:
-                # a team rebuilds in the launch (its threads stay awake), at this one place of the
-                # kernel; one worker hands the rebuild to the host, which keeps this kernel,
-                # compiled for every scene, small
-                if ti.static(team.workers > 1):
-                    if pending != 0:
-                        save_old = 1 if pending == SAVING else 0
-                        pending = 0
-                        if rebuild_in_launch(sim, grid, pool, meshes, w, done, save_old) == 0:
-                            running = 0
-                            if w == 0:
-                                sim._rebuild_flag[None] = 1     # up: the host grows the pool
-                if running == 1 and done < max_steps:
-                    plane_turns, mesh_turns = wall_turns(sim, done)
-                    _, next_mesh_turns = wall_turns(sim, done + 1)
-                    for i in range(lo, hi):
-                        grain_loads(sim, pool, meshes, i, plane_turns, mesh_turns)
-                    team.sync(w)
-                    for i in range(lo, hi):
-                        gather_and_update(sim, pool, meshes, i, next_mesh_turns)
-                    team.sync(w)
-                    done += 1
-                    # every worker reads the same flags: they were set before the barrier and
-                    # are next written after the following one
-                    code = _flags(sim)
-                    if ti.static(team.workers > 1):
-                        if code == REBUILD:
-                            pending = SAVING     # done at the top of the loop, before any return
-                            code = 0
-                    if code != 0 or team.failed[None] != 0 or (done >= max_steps and pending == 0):
-                        running = 0
-                else:
+                plane_turns, mesh_turns = wall_turns(sim, done)
+                _, next_mesh_turns = wall_turns(sim, done + 1)
+                for i in range(lo, hi):
+                    grain_loads(sim, pool, meshes, i, plane_turns, mesh_turns)
+                team.sync(w)
+                for i in range(lo, hi):
+                    gather_and_update(sim, pool, meshes, i, next_mesh_turns)
+                team.sync(w)
+                done += 1
+                # every worker reads the same flags: they were set before the barrier and
+                # are next written after the following one
+                if _flags(sim) != 0 or team.failed[None] != 0 or done >= max_steps:
                     running = 0
             if t == 0:
                 sim._steps_done[None] = done
-    result = sim._steps_done[None] * 4 + _flags(sim)
+    flag = sim._rebuild_flag[None]
+    code = 0
+    if flag == 2:
+        code = REBUILD
+    elif flag == 1:
+        code = ASKED if ti.static(team.workers > 1) else REBUILD
+    if sim._bad_grain[None] < sim.state.n:
+        code |= NONFINITE
+    result = sim._steps_done[None] * 8 + code
     if team.failed[None] != 0:
         result = -1
     sim._rebuild_flag[None] = 0
