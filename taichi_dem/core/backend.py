@@ -16,7 +16,10 @@ import warnings
 
 import taichi as ti
 
+from . import taichi_frontend
 from .cpus import usable_cpus
+
+taichi_frontend.install()     # before any kernel is built: the same kernels, built faster
 
 # On the CPU, scenes of at most this many grains run their loops on one thread:
 # each parallel loop costs 40-100 us to hand to the thread pool, and on the 2-core
