@@ -7,6 +7,7 @@ a test's time is compiling its simulation's kernels, which uses one core.
 import os
 
 import pytest
+import taichi as ti
 
 import taichi_dem as td
 from taichi_dem.core import backend
@@ -32,14 +33,30 @@ def pytest_configure(config):
         td.init()
 
 
+_untouched = None       # the Taichi program this file last started, while nothing has used it
+
+
+def _still_untouched() -> bool:
+    """Whether the runtime is the one started here and holds nothing yet: no field tree made, no
+    kernel launched (a test that only checks arguments or works in numpy leaves it so)."""
+    runtime = ti.lang.impl.get_runtime()
+    return (runtime.prog is not None and runtime.prog is _untouched and not runtime.materialized
+            and runtime.prog.get_snode_tree_size() == 0 and ti.lang.impl.root.empty
+            and all(b is ti.lang.impl._root_fb for b in runtime.unfinalized_fields_builder))
+
+
 @pytest.fixture(autouse=True)
 def _fresh_taichi():
     """Each test starts on a Taichi runtime of its own, and its simulations are destroyed after
     it. Taichi's offline cache keys a kernel by the numbers its fields have in the runtime, so
     on a fresh runtime a test finds its kernels cached whichever tests ran before it in its
     process; and the CPU runtime holds at most 512 field trees at once (a session of this size
-    would pass that, silently corrupting the runtime, if simulations were kept)."""
-    td.init()
+    would pass that, silently corrupting the runtime, if simulations were kept). A runtime that
+    the last test left as it was started is fresh already (starting one takes 0.2-0.3 s)."""
+    global _untouched
+    if not _still_untouched():
+        td.init()
+        _untouched = ti.lang.impl.get_runtime().prog
     yield
     from taichi_dem.engine.simulation import destroy_all
     destroy_all()
