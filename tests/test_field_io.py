@@ -4,7 +4,7 @@ import pytest
 import taichi as ti
 
 from taichi_dem.core import host_copies
-from taichi_dem.core.field_groups import FieldGroup
+from taichi_dem.core.field_groups import FieldGroup, share_copy_kernels
 
 
 @pytest.fixture
@@ -141,6 +141,35 @@ def test_fields_of_several_groups_in_one_call_share_one_kernel_per_element_type(
         assert np.array_equal(field.to_numpy(), expected)
     for group in groups:
         group.destroy()
+
+
+def test_groups_that_share_their_copy_kernels_copy_through_one_and_part_when_one_is_freed(monkeypatch):
+    """share_copy_kernels (a simulation's coefficients and wall parameters, each in a tree of its
+    own): either group alone, or both, copy through one kernel per element type; once one group
+    is destroyed the other's copies no longer hold its freed fields, and still give every value."""
+    groups, made = [], []
+    for n in (2, 3):
+        group = FieldGroup()
+        made.append(group.struct({"a": ti.f64, "b": ti.types.vector(3, ti.f64)}, (n,)))
+        group.finalize()
+        groups.append(group)
+    share_copy_kernels(groups)
+    calls = _launches(monkeypatch)
+    first = {"a": np.arange(2.0), "b": np.arange(6.0).reshape(2, 3)}
+    second = {"a": -np.arange(3.0), "b": -np.arange(9.0).reshape(3, 3)}
+    host_copies.write([(made[0], first)])
+    host_copies.write([(made[1], second)])
+    host_copies.read(made)
+    assert len({id(layout) for layout, _ in calls}) == 1
+    held = {id(field) for _, members in calls[0][0] for field, _, _ in members}
+    assert held == {id(made[k].get_member_field(m)) for k in (0, 1) for m in ("a", "b")}
+    groups[0].destroy()
+    calls.clear()
+    (back,) = host_copies.read([made[1]])
+    held = {id(field) for _, members in calls[0][0] for field, _, _ in members}
+    assert held == {id(made[1].get_member_field(m)) for m in ("a", "b")}
+    assert np.array_equal(back["a"], second["a"]) and np.array_equal(back["b"], second["b"])
+    groups[1].destroy()
 
 
 def test_fields_outside_a_group_are_copied_too():

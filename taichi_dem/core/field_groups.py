@@ -24,6 +24,7 @@ class FieldGroup:
         self._builder = ti.FieldsBuilder()
         self._tree = None
         self._fields = []
+        self._copied_with = [self]      # the groups whose fields share this one's copy kernels
         self.nbytes = 0        # memory of the fields declared [bytes]
 
     def _place(self, field, shape, dtypes):
@@ -58,6 +59,20 @@ class FieldGroup:
             host_copies.unregister_tree(self._fields)
             self._tree.destroy()
             self._tree = None
+            others = [g for g in self._copied_with if g is not self]
+            self._copied_with = [self]
+            share_copy_kernels(others)          # the others' fields: no kernel of a freed field
+
+
+def share_copy_kernels(groups):
+    """One copy kernel per element type for the fields of all ``groups`` (finalised, each its
+    own tree), not one per group: each kernel, however small, takes 0.1-0.2 s to compile, and
+    a simulation's small trees (its coefficients, its walls' parameters) are written together."""
+    groups = [g for g in groups if g is not None and g._tree is not None]
+    for g in groups:
+        g._copied_with = groups
+    if groups:
+        host_copies.register_tree([f for g in groups for f in g._fields])
 
 
 

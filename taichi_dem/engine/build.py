@@ -18,7 +18,7 @@ from ..model.coefficients import CoefficientTable
 from ..contacts.mesh_list import MeshContactList
 from ..contacts.neighbours import NeighbourList
 from ..contacts.pool import pool_start_size
-from ..core.field_groups import FieldGroup
+from ..core.field_groups import FieldGroup, share_copy_kernels
 from ..walls.mesh_fields import MeshSet
 from ..walls.mesh_wall import MeshWall
 from ..core.periodic_box import Periodic
@@ -74,6 +74,8 @@ def build_fields(sim):
     sim._team = WorkerTeam(g, workers)
     g.finalize()
     sim.coef = sim._coefs.allocate(sim.real)
+    # the coefficients and the walls' parameters (two small trees) through one copy kernel
+    share_copy_kernels([sim._coefs.group, sim._wall_set.parameters])
     sim.state.load(pos - sim.origin, vel, spin, angle, rad, sim.material.density)
     sim._wall_set.load(origin=sim.origin)
     for k, m in sim._drum_order.items():

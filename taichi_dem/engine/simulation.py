@@ -272,7 +272,7 @@ class Simulation:
         builds many simulations in one process should destroy each one it is done with."""
         if not self._built:
             return
-        for holder in (self.contacts, self._wall_set._params, self._meshes, self._plane_motion, self._coefs,
+        for holder in (self.contacts, self._wall_set.parameters, self._meshes, self._plane_motion, self._coefs,
                        self._group):
             if holder is not None:
                 holder.destroy()

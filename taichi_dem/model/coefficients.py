@@ -48,6 +48,11 @@ class CoefficientTable:
         self._group.finalize()
         return self.field
 
+    @property
+    def group(self):
+        """The field group of the table (None before :meth:`allocate`)."""
+        return self._group
+
     def row_values(self, grains, partner) -> dict:
         """The chosen laws' members for a contact of ``grains`` with ``partner``'s row."""
         values = {}

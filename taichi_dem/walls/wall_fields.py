@@ -72,6 +72,11 @@ class WallSet:
         self.theta_r = group.vector(real, shape) if has and effects.rolling_history else None
         self.theta_tw = group.scalar(real, shape) if has and effects.twisting_history else None
 
+    @property
+    def parameters(self):
+        """The field group of the planes' and drums' parameters (None without either)."""
+        return self._params
+
     def load(self, origin=(0.0, 0.0, 0.0)):
         """Write the wall parameters into the fields (after the group is finalised),
         positions relative to the simulation's ``origin``. Whole fields are copied from
