@@ -16,6 +16,10 @@ from taichi_dem.sweep.results import read
 pytest.importorskip("dask.distributed")
 
 
+# the quick study runs for 45-60 s (its points each in a process of their own): in the slow set
+QUICK_STUDY = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
@@ -25,6 +29,7 @@ def quick(tmp_path_factory):
                        for r in read(str(out / "results.csv"))}
 
 
+@QUICK_STUDY
 def test_quick_study_writes_csv_md_png_with_rows_for_each_case(quick):
     out, _, results = quick
     assert all(r["status"] == "done" for r in results.values()), results
@@ -39,6 +44,7 @@ def test_quick_study_writes_csv_md_png_with_rows_for_each_case(quick):
     assert (out / "accuracy_cost.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@QUICK_STUDY
 def test_cost_runs_are_the_physics_of_the_single_pair(quick):
     _, _, results = quick
     e0 = timestep.restitution(Material())
@@ -51,6 +57,7 @@ def test_cost_runs_are_the_physics_of_the_single_pair(quick):
         assert w["cost_run_deviation"] < 1e-9 and w["grains"] == 1000
 
 
+@QUICK_STUDY
 def test_the_steps_timed_grow_with_k(quick):
     _, _, results = quick
     for case in ("head_on", "wall"):
@@ -58,6 +65,7 @@ def test_the_steps_timed_grow_with_k(quick):
         assert 3.0 < fine / coarse < 5.5, (case, coarse, fine)       # ~ proportional to k, not ~1
 
 
+@QUICK_STUDY
 def test_drum_settings_share_one_settled_start_and_report_an_error_bar(quick):
     _, _, results = quick
     drums = [r for (case, *_), r in results.items() if case == "drum"]
@@ -65,6 +73,7 @@ def test_drum_settings_share_one_settled_start_and_report_an_error_bar(quick):
     assert all(math.isfinite(r["angle_deg"]) and r["angle_se_deg"] > 0 for r in drums)
 
 
+@QUICK_STUDY
 def test_a_rerun_runs_nothing(quick, capsys):
     out, args, _ = quick
     capsys.readouterr()

@@ -154,6 +154,7 @@ def test_one_grain_follows_the_same_path_along_the_turning_shell_and_end_wall(tm
 
 
 @needs_lammps
+@pytest.mark.slow          # 45 s: both codes settle and turn the drum
 def test_a_small_drum_settles_and_tilts_alike_in_both_codes(tmp_path):
     """The exported deck of a small periodic drum against taichi_dem's run of the same scene.
     Both runs are chaotic from the first settling step (a dt 1e-13 off in LAMMPS moves the
