@@ -11,10 +11,10 @@ IR, its Python front end
   node's statements as debug information: the text Taichi prints if the node fails to
   compile, or an assertion in debug mode fails.
 
-Together they are a fifth of the time from building the default drum to the end of its
-first step on an empty kernel cache, and more than a third on a warm one
-(docs/performance.md). Here each function's source is read once per process (it cannot change while the process runs: Python has compiled it), and
-the excerpt is the node's first source line with its caret, unwrapped. The IR, and so the
+Together they took about half a second of building the default drum and taking its first
+step, with the kernel cache empty or warm (docs/performance.md). Here each function's source
+is read once per process (it cannot change while the process runs: Python has compiled it),
+and the excerpt is the node's first source line with its caret, unwrapped. The IR, and so the
 compiled kernels, their offline-cache keys and their bits, are the same: neither text is
 part of the IR Taichi compiles or of its cache key.
 
