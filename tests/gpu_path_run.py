@@ -22,8 +22,8 @@ arch, out = sys.argv[1], sys.argv[2]
 scene = sys.argv[3] if len(sys.argv) > 3 else "drum"
 # fast_math=False: IEEE arithmetic in source order on both. Taichi's default (fast_math=True)
 # lets LLVM reassociate f64 arithmetic on the CPU (`fmul reassoc ninf nsz`), which lavapipe does
-# not; the 1-ulp differences (first at step ~5000 of this run) grow chaotically to 1.6 mm and
-# 0.17 m/s by the end. With it, the two runs agree to the bit.
+# not; the 1-ulp differences (first at step ~5000 of the drum at t_c / 20) grow chaotically to
+# 1.6 mm and 0.17 m/s by the end. With it, the two runs agree to the bit.
 td.init(arch=arch, threads=1 if arch == "cpu" else None, fast_math=False)
 def pile():
     mat = td.Material()
@@ -63,7 +63,10 @@ if scene == "mesh":        # the same drum as a turning 48-segment mesh, with en
     from taichi_dem.walls.mesh_shapes import cylinder
     wall_shape = td.MeshWall(*cylinder(drum.radius, drum.length, segments=48, axis=drum.axis), axis=drum.axis)
 # grains in cell order from the first step on both; re-sorting during the run is CPU-only
-sim = td.Simulation(td.model.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, 20, radius=float(r.min())),
+# dt = t_c / 10 for the drum (39 000 steps, of which lavapipe takes most of the test's time),
+# t_c / 20 for the mesh drum (at t_c / 10 its 60 grains end with fewer pairs touching)
+fraction = 10 if scene == "drum" else 20
+sim = td.Simulation(td.model.timestep.settling_material(mat), fx, dt=td.dt_fraction(mat, fraction, radius=float(r.min())),
                     sort_every=10**9)
 wall = sim.add_wall(drum if scene == "drum" else wall_shape)
 sim.add_particles(fill_drum(drum, r, (0.0, 0.0, -9.81), seed=3), radius=r)
