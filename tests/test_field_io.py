@@ -1,14 +1,25 @@
-"""Host copies of many fields at once (taichi_dem.core.host_copies): exact, in each field's own type."""
+"""Host copies of many fields at once (taichi_dem.core.host_copies): exact, in each field's own
+type, through views of the fields' memory on the CPU (taichi_dem.core.field_views) and through
+copy kernels elsewhere."""
 import numpy as np
 import pytest
 import taichi as ti
 
-from taichi_dem.core import host_copies
+import taichi_dem as td
+from taichi_dem.core import field_views, host_copies
 from taichi_dem.core.field_groups import FieldGroup, share_copy_kernels
 
 
 @pytest.fixture
-def fields():
+def kernel_copies(monkeypatch):
+    """Copies through the copy kernels, as off the CPU: no field has a view."""
+    monkeypatch.setattr(field_views, "views", lambda leaf: None)
+
+
+@pytest.fixture(params=["views", "kernels"])
+def fields(request, monkeypatch):
+    if request.param == "kernels":
+        request.getfixturevalue("kernel_copies")
     group = FieldGroup()
     made = {
         "f64": group.scalar(ti.f64, (7,)),
@@ -87,7 +98,7 @@ def _launches(monkeypatch):
     return calls
 
 
-def test_fields_that_overfill_one_flat_array_go_to_a_second(fields, monkeypatch):
+def test_fields_that_overfill_one_flat_array_go_to_a_second(kernel_copies, fields, monkeypatch):
     monkeypatch.setattr(host_copies, "MAX_FLAT", 50)        # 7 + 45 f64 values need two arrays
     pair = [fields["f64"], fields["f64 vector rows"]]
     calls = _launches(monkeypatch)
@@ -101,7 +112,8 @@ def test_fields_that_overfill_one_flat_array_go_to_a_second(fields, monkeypatch)
         host_copies.read([pair[1]])
 
 
-def test_any_subset_of_a_group_either_way_goes_through_one_kernel_per_element_type(fields, monkeypatch):
+def test_any_subset_of_a_group_either_way_goes_through_one_kernel_per_element_type(kernel_copies, fields,
+                                                                                    monkeypatch):
     """A group's copy kernel of an element type holds all its fields of that type (the struct's
     members included), whichever a call copies and in either direction: one compile each."""
     calls = _launches(monkeypatch)
@@ -124,7 +136,7 @@ def test_any_subset_of_a_group_either_way_goes_through_one_kernel_per_element_ty
     assert np.array_equal(fields["struct"].to_numpy()["point"], np.ones((2, 3)))
 
 
-def test_fields_of_several_groups_in_one_call_share_one_kernel_per_element_type(monkeypatch):
+def test_fields_of_several_groups_in_one_call_share_one_kernel_per_element_type(kernel_copies, monkeypatch):
     """Single-field groups (a mesh's arrays are kept so) written in one call: one launch per
     element type, every field its own values."""
     groups, made = [], []
@@ -143,7 +155,8 @@ def test_fields_of_several_groups_in_one_call_share_one_kernel_per_element_type(
         group.destroy()
 
 
-def test_groups_that_share_their_copy_kernels_copy_through_one_and_part_when_one_is_freed(monkeypatch):
+def test_groups_that_share_their_copy_kernels_copy_through_one_and_part_when_one_is_freed(kernel_copies,
+                                                                                           monkeypatch):
     """share_copy_kernels (a simulation's coefficients and wall parameters, each in a tree of its
     own): either group alone, or both, copy through one kernel per element type; once one group
     is destroyed the other's copies no longer hold its freed fields, and still give every value."""
@@ -170,6 +183,97 @@ def test_groups_that_share_their_copy_kernels_copy_through_one_and_part_when_one
     assert held == {id(made[1].get_member_field(m)) for m in ("a", "b")}
     assert np.array_equal(back["a"], second["a"]) and np.array_equal(back["b"], second["b"])
     groups[1].destroy()
+
+
+def _spy(monkeypatch, module, name):
+    """The calls of ``module.name`` from here on (it still runs)."""
+    calls, real = [], getattr(module, name)
+
+    def spy(*args):
+        calls.append(args)
+        return real(*args)
+    monkeypatch.setattr(module, name, spy)
+    return calls
+
+
+def _groups(n):
+    groups, made = [], []
+    for k in range(n):
+        group = FieldGroup()
+        made.append((group.scalar(ti.i32, (3 + k,)), group.vector(ti.f64, (2, 4)),
+                     group.struct({"a": ti.f32, "b": ti.types.vector(2, ti.f64)}, (5,))))
+        group.finalize()
+        groups.append(group)
+    return groups, made
+
+
+def _some_values(k):
+    return (np.arange(3 + k) - 7 * k, np.arange(24.0).reshape(2, 4, 3) / (k + 3),
+            {"a": np.linspace(-1, 1, 5) + k, "b": np.arange(10.0).reshape(5, 2) * np.pi})
+
+
+def test_on_the_cpu_groups_are_copied_through_views_after_one_look_up_for_all(monkeypatch):
+    """Three groups finalised, then copied either way, field by field and all at once: no copy
+    kernel, and one launch that finds where all three trees lie; every value exact."""
+    assert field_views.available()
+    copies = _spy(monkeypatch, host_copies, "_copy")
+    looks = _spy(monkeypatch, field_views, "_addresses")
+    groups, made = _groups(3)
+    for k, fields in enumerate(made):
+        host_copies.write(zip(fields, _some_values(k)))
+    back = host_copies.read(f for fields in made for f in fields)
+    assert copies == [] and len(looks) == 1 and len(looks[0][0]) == 3
+    for k in range(3):
+        i32, vectors, struct = back[3 * k:3 * k + 3]
+        expected = _some_values(k)
+        assert i32.dtype == np.int32 and np.array_equal(i32, expected[0])
+        assert np.array_equal(vectors, expected[1])
+        assert struct["a"].dtype == np.float32 and np.array_equal(struct["a"], expected[2]["a"].astype(np.float32))
+        assert np.array_equal(struct["b"], expected[2]["b"])
+        # what Taichi's own copies read
+        assert np.array_equal(made[k][1].to_numpy(), expected[1])
+        assert np.array_equal(made[k][2].to_numpy()["b"], expected[2]["b"])
+    for group in groups:
+        group.destroy()
+
+
+def test_a_read_is_a_copy_and_a_freed_groups_fields_have_no_view():
+    groups, made = _groups(2)
+    host_copies.write(zip(made[1], _some_values(1)))
+    (i32,) = host_copies.read([made[1][0]])
+    i32[0] = 99
+    assert host_copies.read([made[1][0]])[0][0] == _some_values(1)[0][0]
+    groups[0].destroy()
+    assert field_views.views(made[0][0]) is None and field_views.views(made[1][0]) is not None
+    assert np.array_equal(host_copies.read([made[1][1]])[0], _some_values(1)[1])
+    groups[1].destroy()
+
+
+def test_trees_of_an_earlier_runtime_are_not_looked_up():
+    """A tree registered but never copied, then a new runtime (td.init): the new runtime's
+    look-up leaves the old tree alone."""
+    old = FieldGroup()
+    old.scalar(ti.f64, (4,))
+    old.finalize()
+    td.init()
+    groups, made = _groups(1)
+    host_copies.write(zip(made[0], _some_values(0)))
+    assert field_views.views(made[0][0]) is not None
+    assert np.array_equal(host_copies.read([made[0][1]])[0], _some_values(0)[1])
+    groups[0].destroy()
+
+
+def test_a_tree_not_laid_out_as_read_is_copied_by_kernels(monkeypatch):
+    """The look-up checks the layout it reads against the address of the tree's last element:
+    with strides read twice too long, the fields get no view, and the kernels copy them."""
+    real = field_views._layout
+    monkeypatch.setattr(field_views, "_layout", lambda c: (lambda o, s: (o, tuple(2 * x for x in s)))(*real(c)))
+    copies = _spy(monkeypatch, host_copies, "_copy")
+    groups, made = _groups(1)
+    host_copies.write(zip(made[0], _some_values(0)))
+    assert field_views.views(made[0][1]) is None and copies
+    assert np.array_equal(host_copies.read([made[0][1]])[0], _some_values(0)[1])
+    groups[0].destroy()
 
 
 def test_fields_outside_a_group_are_copied_too():

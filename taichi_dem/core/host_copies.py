@@ -1,4 +1,9 @@
-"""Host copies of many fields in one kernel launch per field tree and element type.
+"""Host copies of many fields: on the CPU through views of their memory, elsewhere in one
+kernel launch per field tree and element type.
+
+On the CPU (x64, arm64) the fields of a registered tree are copied by numpy through views
+of their memory (:mod:`~taichi_dem.core.field_views`): no copy kernel is compiled for them.
+The rest of this module is the copy for every other field, and for all of them off the CPU.
 
 Taichi's ``field.from_numpy`` / ``to_numpy`` compile a kernel for every field
 they touch (and a struct field's, one per member): some 40-60 ms each on first
@@ -22,6 +27,8 @@ import taichi as ti
 from taichi.lang.matrix import MatrixField
 from taichi.lang.struct import StructField
 from taichi.lang.util import to_numpy_type
+
+from . import field_views
 
 MAX_FLAT = 2**31 - 1      # elements of one flat array: Taichi indexes arrays with i32
 
@@ -148,12 +155,15 @@ def register_tree(fields):
     tables = {dtype: _Table(dtype, group) for dtype, group in by_type.items()}
     for leaf in leaves:
         _TREES[id(leaf)] = (weakref.ref(leaf), tables)
+    if field_views.available():
+        field_views.register(leaves)
 
 
 def unregister_tree(fields):
-    for field in fields:
-        for leaf, _ in _members(field):
-            _TREES.pop(id(leaf), None)
+    leaves = [leaf for field in fields for leaf, _ in _members(field)]
+    field_views.forget(leaves)
+    for leaf in leaves:
+        _TREES.pop(id(leaf), None)
 
 
 def _tables(leaves):
@@ -176,6 +186,20 @@ def _tables(leaves):
     return out
 
 
+def _write_view(leaf, values) -> bool:
+    """Write ``values`` (cast to the field's type) through views of ``leaf``'s memory; False
+    when there are none."""
+    views = field_views.views(leaf)
+    if views is None:
+        return False
+    if len(views) == 1:
+        views[0][...] = values
+    else:
+        for c, view in enumerate(views):
+            view[...] = values[..., c]
+    return True
+
+
 def write(pairs):
     """Copy each ``(field, values)`` of ``pairs`` into its field (a struct field's values: a
     dict by member name). Values are cast to the field's element type, as
@@ -190,6 +214,9 @@ def write(pairs):
                 raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
             values[id(leaf)] = array         # a field given twice: the last values
             leaves.append(leaf)
+    ti.sync()
+    leaves = [leaf for leaf in {id(leaf): leaf for leaf in leaves}.values()
+              if not _write_view(leaf, values[id(leaf)])]
     for table, members in _tables(leaves):
         for offsets, cells, size, placed in table.launches(members):
             flat = np.zeros(size, table.dtype)
@@ -208,7 +235,13 @@ def read(fields) -> list:
     for leaf, _, _ in leaves:
         _width(leaf)
     arrays = {}
-    for table, members in _tables(leaf for leaf, _, _ in leaves):
+    ti.sync()
+    for leaf, _, _ in leaves:
+        if id(leaf) not in arrays:
+            views = field_views.views(leaf)
+            if views is not None:
+                arrays[id(leaf)] = views[0].copy() if len(views) == 1 else np.stack(views, axis=-1)
+    for table, members in _tables(leaf for leaf, _, _ in leaves if id(leaf) not in arrays):
         for offsets, cells, size, placed in table.launches(members):
             flat = np.zeros(size, table.dtype)
             _copy(table.layout, flat, offsets, cells, 0)

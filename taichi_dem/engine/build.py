@@ -75,15 +75,8 @@ def build_fields(sim):
     g.finalize()
     sim.coef = sim._coefs.allocate(sim.real)
     # the coefficients and the walls' parameters (two small trees) through one copy kernel
+    # (off the CPU: on it, host copies go through views of the fields' memory)
     share_copy_kernels([sim._coefs.group, sim._wall_set.parameters])
-    sim.state.load(pos - sim.origin, vel, spin, angle, rad, sim.material.density)
-    sim._wall_set.load(origin=sim.origin)
-    for k, m in sim._drum_order.items():
-        sim._wall_set.set_omega(m, sim.drums.speeds[k])
-    sim._write_wall_motion()
-    sim.periodic.load()
-    sim._write_coefficients()
-    sim._reset_flags()
     # renew the order during the run on the CPU only: on Vulkan, writing a grain field from
     # the host (as a re-sort does) has overwritten the step flags of its field tree
     sim._resort_every = sim.sort_every if sim._on_cpu else 0
@@ -99,6 +92,16 @@ def build_fields(sim):
     sim.contacts = NeighbourList(sim.state, sim.periodic, sim.effects, cell_size, sim.skin,
                                   rows, sim._serial, meshes=sim._meshes, coef=sim.coef, slots=slots,
                                   mesh_capacities=mesh_capacities)
+    # written once every tree is declared: on the CPU the first host copy looks up where the
+    # fields of all of them lie, in one kernel
+    sim.state.load(pos - sim.origin, vel, spin, angle, rad, sim.material.density)
+    sim._wall_set.load(origin=sim.origin)
+    for k, m in sim._drum_order.items():
+        sim._wall_set.set_omega(m, sim.drums.speeds[k])
+    sim._write_wall_motion()
+    sim.periodic.load()
+    sim._write_coefficients()
+    sim._reset_flags()
     if sim._on_cpu and workers > 1:
         sim.contacts.launch_rebuild = host_stepper.launch_rebuild_of(sim)
     sim._built = True
