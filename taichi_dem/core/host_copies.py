@@ -214,9 +214,10 @@ def write(pairs):
                 raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
             values[id(leaf)] = array         # a field given twice: the last values
             leaves.append(leaf)
-    ti.sync()
-    leaves = [leaf for leaf in {id(leaf): leaf for leaf in leaves}.values()
-              if not _write_view(leaf, values[id(leaf)])]
+    if field_views.available():
+        ti.sync()            # no kernel still running on the memory the views write
+        leaves = [leaf for leaf in {id(leaf): leaf for leaf in leaves}.values()
+                  if not _write_view(leaf, values[id(leaf)])]
     for table, members in _tables(leaves):
         for offsets, cells, size, placed in table.launches(members):
             flat = np.zeros(size, table.dtype)
@@ -235,7 +236,8 @@ def read(fields) -> list:
     for leaf, _, _ in leaves:
         _width(leaf)
     arrays = {}
-    ti.sync()
+    if field_views.available():
+        ti.sync()            # every kernel launched so far has written what the views read
     for leaf, _, _ in leaves:
         if id(leaf) not in arrays:
             views = field_views.views(leaf)
