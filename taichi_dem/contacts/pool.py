@@ -41,6 +41,7 @@ import taichi as ti
 
 from ..core import host_copies
 from ..core.field_groups import FieldGroup
+from ..core.loop_exits import no_index
 from ..laws import registry
 from .scan import exclusive_scan, n_blocks
 
@@ -219,7 +220,10 @@ class ContactPool:
             self.old_count[i] = c
             self.old_start[i] = base
             for k in range(c):
-                self.old_partner[i, k] = self.partner[i, k]
+                j = self.partner[i, k]
+                if no_index(j):         # never: a second exit keeps LLVM from unrolling (loop_exits)
+                    break
+                self.old_partner[i, k] = j
                 if ti.static(self.tangential):
                     self.old_xi_t[base + k] = self.xi_t[base + k]
                 if ti.static(self.rolling_history):
@@ -237,6 +241,8 @@ class ContactPool:
         """Insertion sort of ``table[i, :n_slots]``, ascending."""
         for k in range(1, n_slots):
             v = table[i, k]
+            if no_index(v):             # never: a second exit keeps LLVM from unrolling (loop_exits)
+                break
             m = k - 1
             while m >= 0 and table[i, m] > v:
                 table[i, m + 1] = table[i, m]
@@ -264,6 +270,8 @@ class ContactPool:
                 found = 0
                 if ti.static(self.has_history):
                     j = self.partner[i, k]
+                    if no_index(j):     # never: a second exit keeps LLVM from unrolling (loop_exits)
+                        break
                     while p < old_n and old.old_partner[i, p] < j:
                         p += 1
                     if p < old_n and old.old_partner[i, p] == j:

@@ -2,6 +2,8 @@
 the block sums (the counting sort of the grid and the slot offsets of the contact pool)."""
 import taichi as ti
 
+from ..core.loop_exits import no_index
+
 SCAN_BLOCK = 1024  # entries per block
 
 
@@ -23,16 +25,21 @@ def exclusive_scan(counts: ti.template(), starts: ti.template(), block_sum: ti.t
     for blk in range(lo, hi):
         if go[None] == 1:
             s = 0
-            for t in range(SCAN_BLOCK):
-                i = blk * SCAN_BLOCK + t
-                if i < n:
-                    starts[i] = s
-                    s += counts[i]
+            # the block's own bounds (a loop of constant length with a test inside was
+            # unrolled 32-fold), and a second exit that is never taken (see loop_exits)
+            for i in range(blk * SCAN_BLOCK, ti.min((blk + 1) * SCAN_BLOCK, n)):
+                c = counts[i]
+                if no_index(c):
+                    break
+                starts[i] = s
+                s += c
             block_sum[blk] = s
     plan.sync(w)
     one_lo, one_hi = plan.span(w, 1)
     ti.loop_config(serialize=serial)
-    for _ in range(one_lo, one_hi):
+    # at most one iteration, from 0, which tells LLVM so (it unrolled the loop 8-fold, see
+    # loop_exits)
+    for _ in range(ti.min(one_hi - one_lo, 1)):
         if go[None] == 1:
             s = 0
             for blk in range(block_sum.shape[0]):
