@@ -202,6 +202,7 @@ def _groups(n):
         group = FieldGroup()
         made.append((group.scalar(ti.i32, (3 + k,)), group.vector(ti.f64, (2, 4)),
                      group.struct({"a": ti.f32, "b": ti.types.vector(2, ti.f64)}, (5,))))
+        group.scalar(ti.f64)        # a 0-d field too (it has a view, and the copies skip it)
         group.finalize()
         groups.append(group)
     return groups, made
@@ -274,6 +275,99 @@ def test_a_tree_not_laid_out_as_read_is_copied_by_kernels(monkeypatch):
     assert field_views.views(made[0][1]) is None and copies
     assert np.array_equal(host_copies.read([made[0][1]])[0], _some_values(0)[1])
     groups[0].destroy()
+
+
+def test_0d_fields_are_written_through_views_with_no_kernel_but_the_look_up(monkeypatch):
+    """``write_through_views``: a group's 0-d scalars and vectors (a simulation's step flags, a
+    grid's geometry) and an array, written straight into their memory on the CPU, each value
+    cast to the field's type as Taichi then reads it; nothing launched but the look-up."""
+    from taichi.lang.kernel_impl import Kernel
+    group = FieldGroup()
+    rows = group.scalar(ti.i32, (4,))
+    flag = group.scalar(ti.i32)
+    origin = group.vector(ti.f32)
+    skin = group.scalar(ti.f64)
+    group.finalize()
+    launched, launch = [], Kernel.__call__
+    monkeypatch.setattr(Kernel, "__call__", lambda k, *a, **kw: launched.append(k.func.__name__) or launch(k, *a, **kw))
+    third = np.array([1 / 3, -2 / 3, 1e-3])
+    assert host_copies.write_through_views([(flag, 928), (origin, third), (skin, 1e-300), (rows, [5, -6, 7, 8])])
+    assert launched == ["_addresses"]
+    monkeypatch.setattr(Kernel, "__call__", launch)
+    assert flag[None] == 928 and skin[None] == 1e-300
+    assert np.array_equal(origin[None].to_numpy(), third.astype(np.float32))
+    assert np.array_equal(rows.to_numpy(), [5, -6, 7, 8])
+    # written again: the same memory
+    assert host_copies.write_through_views([(flag, 0)]) and flag[None] == 0
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        host_copies.write_through_views([(origin, [1.0, 2.0])])
+    group.destroy()
+
+
+def test_with_no_view_write_through_views_writes_nothing(kernel_copies):
+    """Off the CPU (no view of any field), and for a field outside a group: False, and no
+    field written, so that the caller launches its kernel instead."""
+    group = FieldGroup()
+    flag = group.scalar(ti.i32)
+    group.finalize()
+    assert not host_copies.write_through_views([(flag, 5)])
+    assert flag[None] == 0
+    group.destroy()
+
+
+def test_a_field_outside_a_group_has_no_view_to_write_through():
+    group = FieldGroup()
+    flag = group.scalar(ti.i32)
+    group.finalize()
+    loose = ti.field(ti.i32, shape=())
+    assert not host_copies.write_through_views([(flag, 5), (loose, 6)])
+    assert flag[None] == 0 and loose[None] == 0
+    group.destroy()
+
+
+def test_a_simulation_whose_flags_and_grid_are_host_writes_steps_as_one_written_by_kernels(monkeypatch):
+    """On the CPU a simulation's step flags, its workers' barrier counters and its grid's
+    geometry are host writes through views: no ``clear_flags`` or ``_set_geometry`` kernel.
+    Built with no views, as off the CPU, those kernels write them. Both hold the box's corner
+    (from the simulation's origin) as the grid's origin and a whole number of cells across the
+    box, and step to the same
+    bits with the same rebuilds (in a periodic box off the origin, with a team of workers
+    where there are two threads)."""
+    from taichi.lang.kernel_impl import Kernel
+    from taichi_dem.core import backend
+    from helpers import lattice_cluster
+    monkeypatch.setattr(backend, "WORKERS_FROM", 0)
+    launched, launch = [], Kernel.__call__
+    monkeypatch.setattr(Kernel, "__call__",
+                        lambda k, *a, **kw: launched.append(k.func.__name__) or launch(k, *a, **kw))
+    mat = td.Material()
+    lo, side = 0.013, 5 * 2.02 * mat.radius
+
+    def run():
+        launched.clear()
+        pos, vel, spin = lattice_cluster(5, mat.radius, spacing_factor=2.02, speed=0.5, seed=3,
+                                         box=(np.full(3, lo), np.full(3, lo + side)))
+        sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50), contacts_per_grain=32,
+                            sort_every=0, periodic={a: (lo, lo + side) for a in "xyz"})
+        sim.add_particles(pos, velocity=vel, angular_velocity=spin)
+        sim.step(300)
+        return sim, {"clear_flags", "_set_geometry"} & set(launched)
+
+    viewed, viewed_kernels = run()
+    with monkeypatch.context() as no_views:
+        no_views.setattr(field_views, "views", lambda leaf: None)
+        written, written_kernels = run()
+    assert viewed_kernels == set() and written_kernels == {"clear_flags", "_set_geometry"}
+    for sim in (viewed, written):
+        grid = sim.contacts.grid
+        assert np.allclose(grid.origin[None].to_numpy(), lo - sim.origin, rtol=0, atol=1e-15)   # relative to sim.origin
+        cells = grid.inv_cell[None].to_numpy() * side
+        assert np.allclose(cells, np.round(cells), rtol=1e-12, atol=0) and cells.min() >= 3
+        assert grid.skin[None] == sim.skin
+    assert viewed.rebuilds == written.rebuilds > 2
+    a, b = viewed.snapshot(), written.snapshot()
+    for key in ("position", "velocity", "angular_velocity", "angle"):
+        assert np.array_equal(a[key], b[key]), key
 
 
 def test_fields_outside_a_group_are_copied_too():

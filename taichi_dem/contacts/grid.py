@@ -19,9 +19,12 @@ the history over, then the sorted incoming lists. The lists are rebuilt when any
 
 import math
 
+import numpy as np
 import taichi as ti
 
+from ..core import host_copies
 from ..core.field_groups import FieldGroup
+from ..core.loop_exits import no_index
 from ..core.workers import WHOLE
 from ..core.cell_hash import hash_cell
 from .pool import may_save, save_flag
@@ -71,13 +74,20 @@ class HashGrid:
         self.max_needed = g.scalar(ti.i32)                  # most candidates any grain had
         self.go = g.scalar(ti.i32)                          # 1: this launch rebuilds (see build_lists)
         g.finalize()
-        self._set_geometry([1.0 / s for s in sizes],
-                           [periodic.lo_values[a] if periodic.flags[a] else 0.0 for a in range(3)], skin)
+
+    def write_geometry(self):
+        """Write the cell sides, the origin and the skin (once the trees written with them are
+        declared: on the CPU a host write, which finds where they all lie at once; else a kernel)."""
+        inv_cell = [1.0 / s for s in self.cell_sizes]
+        origin = [self.periodic.lo_values[a] if self.periodic.flags[a] else 0.0 for a in range(3)]
+        if not host_copies.write_through_views([(self.inv_cell, np.array(inv_cell)),
+                                                (self.origin, np.array(origin)), (self.skin, self.skin_value)]):
+            self._set_geometry(inv_cell, origin, self.skin_value)
 
     @ti.kernel
     def _set_geometry(self, inv_cell: ti.types.vector(3, ti.f64), origin: ti.types.vector(3, ti.f64),
                       skin: ti.f64):
-        # one kernel for the three: a host write of a 0-d field compiles a kernel per field
+        # off the CPU: one kernel for the three (a host write of a 0-d field compiles one per field)
         for a in ti.static(range(3)):
             self.inv_cell[None][a] = ti.cast(inv_cell[a], self.real)
             self.origin[None][a] = ti.cast(origin[a], self.real)
@@ -188,6 +198,8 @@ class HashGrid:
                 b = self.hash(nc)
                 for idx in range(self.bucket_start[b], self.bucket_start[b] + self.bucket_count[b]):
                     j = self.sorted[idx]
+                    if no_index(j):     # never: a second exit keeps LLVM from unrolling (loop_exits)
+                        break
                     c_j = self.cell[j]
                     if j > i and c_j[0] == nc[0] and c_j[1] == nc[1] and c_j[2] == nc[2]:
                         d = self.periodic.min_image(r_i - state.position[j])

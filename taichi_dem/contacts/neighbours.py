@@ -47,6 +47,7 @@ class NeighbourList:
         # per mesh, the features a grain's list holds to start with (MeshWall.features_within)
         capacities = tuple(mesh_capacities) or (MIN_CAPACITY,) * n_meshes
         self.mesh_lists = MeshLists(MeshContactList(state.n, c, state.real, effects) for c in capacities)
+        self.grid.write_geometry()       # after the pool's and the mesh lists' trees are declared
         self.rebuilds = 0
         # set by the engine for a CPU team: ``launch_rebuild(save_old)`` rebuilds the lists in a
         # launch of the step kernel, which holds the rebuild anyway (no rebuild kernel compiled

@@ -19,6 +19,10 @@ one per tree, not one per set of fields and direction (building, checkpointing
 and re-sorting a simulation touch a dozen such sets). Fields outside a group get
 a kernel of their own per set. The copies are exact: the flat array has each
 field's own element type.
+
+0-d fields (step flags, a grid's geometry) have views on the CPU too:
+:func:`write_through_views` writes them there, and says when it cannot, for the caller to
+launch a kernel of its own instead (a host write of a 0-d field compiles one per field).
 """
 import weakref
 
@@ -92,6 +96,10 @@ def _copyable(field) -> bool:
     return len(field.shape) > 0 and (not isinstance(field, MatrixField) or field.ndim == 1)
 
 
+def _viewable_0d(field) -> bool:
+    return len(field.shape) == 0 and (not isinstance(field, MatrixField) or field.ndim == 1)
+
+
 class _Table:
     """The fields of one element type that one copy kernel holds: its ``layout`` (per shape,
     its fields with their member number and width) and, per field (by id), ``(k, width,
@@ -148,7 +156,8 @@ def register_tree(fields):
     """Give the copyable fields of one field tree (struct fields by member) their tree's copy
     kernels, one per element type (:class:`~taichi_dem.core.field_groups.FieldGroup` calls
     this when it is finalised, and :func:`unregister_tree` when it is destroyed)."""
-    leaves = [leaf for field in fields for leaf, _ in _members(field) if _copyable(leaf)]
+    members = [leaf for field in fields for leaf, _ in _members(field)]
+    leaves = [leaf for leaf in members if _copyable(leaf)]
     by_type = {}
     for leaf in leaves:
         by_type.setdefault(_dtype(leaf), []).append(leaf)
@@ -156,7 +165,9 @@ def register_tree(fields):
     for leaf in leaves:
         _TREES[id(leaf)] = (weakref.ref(leaf), tables)
     if field_views.available():
-        field_views.register(leaves)
+        # the 0-d fields too, for write_through_views (the copy kernels take arrays only); first,
+        # so that the look-up checks the layout at the last element of an array
+        field_views.register([leaf for leaf in members if _viewable_0d(leaf)] + leaves)
 
 
 def unregister_tree(fields):
@@ -226,6 +237,30 @@ def write(pairs):
                     array = values[id(leaf)]
                     flat[placed[id(leaf)]:placed[id(leaf)] + array.size] = array.reshape(-1)
             _copy(table.layout, flat, offsets, cells, 1)
+
+
+def write_through_views(pairs) -> bool:
+    """Write each ``(field, values)`` of ``pairs`` (0-d fields too) straight into the fields'
+    memory, when every one of them has views of it (the CPU: :mod:`field_views`), and return
+    True; else write none of them and return False, for the caller to launch its kernel. Values
+    are cast to the field's element type, as ``from_numpy`` does."""
+    if not field_views.available():
+        return False
+    leaves = []
+    for field, given in pairs:
+        for leaf, key in _members(field):
+            array = np.asarray(given[key] if key is not None else given)
+            width = leaf.n if isinstance(leaf, MatrixField) else 1
+            expected = tuple(leaf.shape) + ((width,) if width > 1 else ())
+            if array.shape != expected:
+                raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
+            leaves.append((leaf, array))
+    if any(field_views.views(leaf) is None for leaf, _ in leaves):
+        return False
+    ti.sync()                # no kernel still running on the memory the views write
+    for leaf, array in leaves:
+        _write_view(leaf, array)
+    return True
 
 
 def read(fields) -> list:

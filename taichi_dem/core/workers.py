@@ -37,6 +37,7 @@ import platform
 import sys
 import warnings
 
+import numpy as np
 import taichi as ti
 
 STRIDE = 512            # Taichi's CPU chunk: iteration w * STRIDE is the first of chunk w
@@ -66,12 +67,18 @@ class WorkerTeam:
         """Zero the fields (a new field need not be zero off the CPU)."""
         _clear(self)
 
+    def cleared(self) -> list:
+        """``(field, values)`` pairs that :meth:`reset` the fields, for a host write."""
+        return [(self.arrived, 0), (self.zero, 0), (self.failed, 0),
+                (self.passed, np.zeros(self.workers * PAD, np.int32))]
+
     @ti.func
     def clear(self):
         """:meth:`reset` inside a kernel (before its loops)."""
         self.arrived[None] = 0
         self.zero[None] = 0
         self.failed[None] = 0
+        ti.loop_config(serialize=True)      # a few entries: no hand-off to the thread pool
         for k in range(self.workers * PAD):
             self.passed[k] = 0
 
@@ -79,6 +86,7 @@ class WorkerTeam:
     def start(self):
         """At the top of a launch, before its workers' loop: no arrivals, no barrier passed."""
         self.arrived[None] = 0
+        ti.loop_config(serialize=True)      # one entry a worker: no hand-off to the thread pool
         for w in range(self.workers):
             self.passed[w * PAD] = 0
 

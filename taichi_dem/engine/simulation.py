@@ -208,8 +208,11 @@ class Simulation:
         build.build_fields(self)
 
     def _reset_flags(self):
-        """Clear the step flags (after the fields were written from the host: see build)."""
-        step_kernels.clear_flags(self)
+        """Clear the step flags and the workers' barrier counters (after the fields were
+        written from the host: see build); on the CPU a host write, else a kernel."""
+        flags = [(self._bad_grain, self.state.n), (self._rebuild_flag, 0), (self._steps_done, 0)]
+        if not host_copies.write_through_views(flags + self._team.cleared()):
+            step_kernels.clear_flags(self)
 
     @staticmethod
     def _workers_for(n: int) -> int:
