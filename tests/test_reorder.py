@@ -203,6 +203,7 @@ def test_a_team_rebuilds_in_its_step_launch_with_the_host_rebuilds_bits(monkeypa
         pytest.skip("one CPU thread: no team")
     assert one._team.workers == 1 and one_builds == one.rebuilds > 5   # each one the host's
     assert team_builds == 0 and team.pool.capacity == 32
+    assert team.rebuilds == one.rebuilds      # the team counts its rebuilds as the host does
     grown, grown_builds = run(1, team=True)
     assert grown.pool.capacity > 1 and grown_builds > 0        # the host grew the pool
     for other in (team, grown):

@@ -70,7 +70,7 @@ def build_fields(sim):
     sim._bad_grain = g.scalar(ti.i32)
     sim._steps_done = g.scalar(ti.i32)
     sim._active = g.scalar(ti.i32)              # GPU queue: 1 while the queued steps run
-    sim._device_rebuilds = g.scalar(ti.i32)     # rebuilds the device ran in the last launch or queue
+    sim._device_rebuilds = g.scalar(ti.i32)     # GPU: rebuilds the device ran in the last queue
     sim._team = WorkerTeam(g, workers)
     g.finalize()
     sim.coef = sim._coefs.allocate(sim.real)

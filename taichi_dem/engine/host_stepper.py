@@ -66,7 +66,8 @@ def advance_workers(sim, batch: int, rebuild_first: int = 0) -> int:
         if code < 0:
             raise RuntimeError("the CPU workers' barrier gave up (a worker had no thread); "
                                "set TAICHI_DEM_CPU_WORKERS=0 to step on one thread")
-        sim.contacts.rebuilds += int(sim._device_rebuilds[None])
+        if rebuild_first and sim._team.workers > 1 and not code & step_kernels.REBUILD:
+            sim.contacts.rebuilds += 1      # the rebuild the launch began with fit (no read-back)
         done += code >> 3
         if code & 7 != step_kernels.ASKED:
             return done * 4 + (code & 3)

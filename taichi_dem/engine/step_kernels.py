@@ -33,8 +33,8 @@ bits):
 The queue returns ``steps_done * 4 + flags`` (``REBUILD = 1``: lists that no longer fit
 the pool, ``NONFINITE = 2``) and the rebuilds it ran; the workers return ``steps_done * 8 +
 flags``, where ``ASKED = 4`` (a team: a step asked for a rebuild, which the next launch does
-first), REBUILD is also one worker's ask, and -1 means the workers' barrier gave up. They
-leave their rebuilds in ``sim._device_rebuilds``.
+first), REBUILD is also one worker's ask, and -1 means the workers' barrier gave up. A team's
+launch that began with a rebuild and has no REBUILD flag rebuilt once (the host counts it).
 """
 import taichi as ti
 
@@ -155,7 +155,6 @@ def rebuild_in_launch(sim: ti.template(), grid: ti.template(), pool: ti.template
     # next step's first barrier, the counts at the next rebuild
     if fits == 1 and w == 0:
         sim._rebuild_flag[None] = 0
-        sim._device_rebuilds[None] += 1
     return fits
 
 
@@ -169,7 +168,6 @@ def advance_workers(sim: ti.template(), grid: ti.template(), pool: ti.template()
     re-sorted run); lists that no longer fit take no step. Returns ``steps * 8 + flags``."""
     team = sim._team
     team.start()
-    sim._device_rebuilds[None] = 0
     if ti.static(team.workers > 1):
         # the rebuild, in a top-level loop of its own: inlined into the steps' loop, it made
         # the step kernel slower to compile than the two loops apart
