@@ -23,6 +23,7 @@ import math
 import taichi as ti
 
 from ..core.field_groups import FieldGroup
+from ..core.loop_exits import no_index
 from ..walls.mesh_fields import N_FEATURES_PER_FACE
 from .pool import ContactPool, may_save, save_flag
 
@@ -95,7 +96,10 @@ class MeshContactList:
             c = self.count[i]
             self.old_count[i] = c
             for k in range(c):
-                self.old_feature[i, k] = self.feature[i, k]
+                f = self.feature[i, k]
+                if no_index(f):     # never: a second exit keeps LLVM from unrolling (loop_exits)
+                    break
+                self.old_feature[i, k] = f
                 for name in ti.static(self.kept):
                     ti.static(getattr(self, "old_" + name))[i, k] = ti.static(getattr(self, name))[i, k]
 
@@ -107,6 +111,8 @@ class MeshContactList:
             old_n = old.old_count[i]
             for k in range(self.count[i]):
                 f = self.feature[i, k]
+                if no_index(f):     # never: a second exit keeps LLVM from unrolling (loop_exits)
+                    break
                 while p < old_n and old.old_feature[i, p] < f:
                     p += 1
                 found = p < old_n and old.old_feature[i, p] == f
@@ -123,7 +129,10 @@ class MeshContactList:
         return the new count."""
         seen = False
         for k in range(ti.min(found, self.capacity)):
-            if self.feature[i, k] == feature:
+            f = self.feature[i, k]
+            if no_index(f):         # never: a second exit keeps LLVM from unrolling (loop_exits)
+                break
+            if f == feature:
                 seen = True
         if not seen:
             if found < self.capacity:
@@ -170,6 +179,8 @@ class MeshContactList:
                 nc = lo + ti.Vector([o % span[0], (o // span[0]) % span[1], o // (span[0] * span[1])])
                 b = mesh.hash(nc)
                 for q in range(mesh.bucket_start[b], mesh.bucket_start[b + 1]):
+                    if no_index(mesh.entry_face[q]):    # never: a second exit keeps LLVM from unrolling (loop_exits)
+                        break
                     cq = mesh.entry_cell[q]
                     if cq[0] == nc[0] and cq[1] == nc[1] and cq[2] == nc[2]:
                         found = self.add_face(i, found, mesh.entry_face[q], c, reach, mesh)
@@ -180,6 +191,8 @@ class MeshContactList:
         self.count[i] = kept
         for k in range(1, kept):             # insertion sort, ascending
             v = self.feature[i, k]
+            if no_index(v):         # never: a second exit keeps LLVM from unrolling (loop_exits)
+                break
             v_gap = self.gap[i, k]
             m = k - 1
             while m >= 0 and self.feature[i, m] > v:
