@@ -52,7 +52,9 @@ def test_the_front_end_builds_the_kernels_taichi_builds_to_the_bit(tmp_path):
     installed, state = run(tmp_path, front_end=False)
     assert not installed
     compiled = kernels_in(tmp_path)
-    assert len(compiled) >= 5              # the step kernel, the copies, ...: the run compiled them
+    # the step kernel, the look-up of the fields' memory, and the barrier probe (a team) or the
+    # host rebuild (one worker): the run compiled them
+    assert len(compiled) >= 3
     installed_again, state_again = run(tmp_path, front_end=True)
     assert installed_again
     # each kernel's key hashes its IR: the second run found every kernel it built cached
