@@ -179,7 +179,7 @@ class MeshContactList:
                 nc = lo + ti.Vector([o % span[0], (o // span[0]) % span[1], o // (span[0] * span[1])])
                 b = mesh.hash(nc)
                 for q in range(mesh.bucket_start[b], mesh.bucket_start[b + 1]):
-                    if no_index(mesh.entry_face[q]):    # never: a second exit keeps LLVM from unrolling (loop_exits)
+                    if no_index(mesh.entry_face[q]):    # never: keeps LLVM from unrolling (loop_exits)
                         break
                     cq = mesh.entry_cell[q]
                     if cq[0] == nc[0] and cq[1] == nc[1] and cq[2] == nc[2]:
