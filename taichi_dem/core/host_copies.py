@@ -211,20 +211,28 @@ def _write_view(leaf, values) -> bool:
     return True
 
 
+def _checked_values(pairs, width) -> list:
+    """``(leaf, values)`` per leaf of ``pairs`` (a struct field's values: a dict by member name),
+    each array's shape checked against its leaf's (``width(leaf)``: its components)."""
+    out = []
+    for field, given in pairs:
+        for leaf, key in _members(field):
+            array = np.asarray(given[key] if key is not None else given)
+            n = width(leaf)
+            expected = tuple(leaf.shape) + ((n,) if n > 1 else ())
+            if array.shape != expected:
+                raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
+            out.append((leaf, array))
+    return out
+
+
 def write(pairs):
     """Copy each ``(field, values)`` of ``pairs`` into its field (a struct field's values: a
     dict by member name). Values are cast to the field's element type, as
     ``from_numpy`` does."""
-    values = {}
-    leaves = []
-    for field, given in pairs:
-        for leaf, key in _members(field):
-            array = np.asarray(given[key] if key is not None else given)
-            expected = tuple(leaf.shape) + ((_width(leaf),) if _width(leaf) > 1 else ())
-            if array.shape != expected:
-                raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
-            values[id(leaf)] = array         # a field given twice: the last values
-            leaves.append(leaf)
+    checked = _checked_values(pairs, _width)
+    values = {id(leaf): array for leaf, array in checked}      # a field given twice: the last values
+    leaves = [leaf for leaf, _ in checked]
     if field_views.available():
         ti.sync()            # no kernel still running on the memory the views write
         leaves = [leaf for leaf in {id(leaf): leaf for leaf in leaves}.values()
@@ -246,15 +254,7 @@ def write_through_views(pairs) -> bool:
     are cast to the field's element type, as ``from_numpy`` does."""
     if not field_views.available():
         return False
-    leaves = []
-    for field, given in pairs:
-        for leaf, key in _members(field):
-            array = np.asarray(given[key] if key is not None else given)
-            width = leaf.n if isinstance(leaf, MatrixField) else 1
-            expected = tuple(leaf.shape) + ((width,) if width > 1 else ())
-            if array.shape != expected:
-                raise ValueError(f"values for a field of shape {expected} have shape {array.shape}")
-            leaves.append((leaf, array))
+    leaves = _checked_values(pairs, lambda leaf: leaf.n if isinstance(leaf, MatrixField) else 1)
     if any(field_views.views(leaf) is None for leaf, _ in leaves):
         return False
     ti.sync()                # no kernel still running on the memory the views write
