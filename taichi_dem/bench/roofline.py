@@ -21,8 +21,8 @@ sds) in f64, one sqrt or division counted as one operation:
   and both histories, writes both histories, the pair's force and partner
   torque and its touching flag: ~196 B beyond the listed pair's;
 * the partner's side of a listed pair in the gather (each is read, touching or
-  not: a select, not a branch): 6 flops, 56 B (slot index, touching flag, force,
-  torque);
+  not: a slot that does not touch holds zero loads): 6 flops, 52 B (slot index,
+  force, torque);
 * the grain itself: walls (a plane: 9 flops), update, flags: ~90 flops; reads
   and writes its state, loads and build position: ~340 B.
 
@@ -39,7 +39,7 @@ from ..core.workers import STRIDE, WorkerTeam, team_size
 
 FLOPS_LISTED, BYTES_LISTED = 18, 32
 FLOPS_TOUCHING, BYTES_TOUCHING = 213, 196
-FLOPS_GATHER, BYTES_GATHER = 6, 56
+FLOPS_GATHER, BYTES_GATHER = 6, 52
 FLOPS_GRAIN, BYTES_GRAIN = 90, 340
 _CHAINS = 8
 

@@ -16,7 +16,8 @@ on i ``pair_force`` [N] (on j: its negative) and its torque on the partner j
 ``partner_torque`` [N m]: ``R_j * lever - tau_r``, where ``lever = -(n x F_t)``
 is the tangential force's moment per unit lever arm and ``tau_r`` the rolling
 torque on i. Only these six numbers per pair travel from the pair loop to the
-gather.
+gather, which adds every listed slot's: the loads of a slot whose pair does not
+touch are zero (written when the grains part, and when a rebuild fills the slot).
 
 History: ``xi_t`` [m] (tangential on), ``theta_r`` [rad] (rolling "sds") and
 ``theta_tw`` [rad] (twisting "sds"), kept while the grains touch, zeroed when
@@ -278,6 +279,10 @@ class ContactPool:
                         found = 1
                 s = base + k
                 self.touching[s] = found
+                # zero loads until the pair is next evaluated: the gather adds every slot's
+                self.pair_force[s] = ti.Vector.zero(self.real, 3)
+                if ti.static(self.has_torque):
+                    self.partner_torque[s] = ti.Vector.zero(self.real, 3)
                 if ti.static(self.tangential):
                     xi = ti.Vector.zero(self.real, 3)
                     if found:

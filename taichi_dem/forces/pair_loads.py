@@ -3,7 +3,9 @@
 * ``own_pair_loads(i)``: evaluate grain i's pairs (i, j > i) once each, store
   each pair's loads in its slot (``start[i] + k``), and return their sum on i;
 * ``incoming_loads(j)``: the loads on grain j of the pairs (i < j, j), read
-  back from their slots with the opposite sign (Newton's third law exactly).
+  back from their slots with the opposite sign (Newton's third law exactly). A slot
+  whose pair does not touch holds zero loads: its pair's evaluation writes them when the
+  grains part, and the rebuild when it fills the slot.
 """
 import taichi as ti
 
@@ -51,9 +53,12 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
             force += f
             torque += radius_i * lever + roll
         elif pool.touching[s]:
-            # the grains have parted: the contact has ended, drop its history
+            # the grains have parted: the contact has ended, drop its history and its loads
             pool.touching[s] = 0
             store_histories(pool, fx, s, zero, zero, none)
+            pool.pair_force[s] = zero
+            if ti.static(pool.has_torque):
+                pool.partner_torque[s] = zero
     return force, torque
 
 
@@ -64,11 +69,11 @@ def incoming_loads(j, state: ti.template(), pool: ti.template()):
     force = zero
     torque = zero
     for s in range(pool.in_count[j]):
-        # a select, not a branch: a third of the listed pairs touch, a branch the CPU cannot
-        # predict (a slot that does not touch adds an exact zero)
+        # every listed slot, without its touching flag: a slot that does not touch holds
+        # exact zeros (the pool's invariant), so it adds nothing, and no branch the CPU
+        # cannot predict (a third of the listed pairs touch) and no flag are read
         slot = pool.incoming[j, s]
-        touching = pool.touching[slot] != 0
-        force -= ti.select(touching, pool.pair_force[slot], zero)
+        force -= pool.pair_force[slot]
         if ti.static(pool.has_torque):
-            torque += ti.select(touching, pool.partner_torque[slot], zero)
+            torque += pool.partner_torque[slot]
     return force, torque
