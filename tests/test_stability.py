@@ -39,6 +39,22 @@ def test_coincident_grains_get_a_defined_normal_and_separate():
     np.testing.assert_allclose(s["velocity"].sum(axis=0), 0, atol=1e-12)
 
 
+def test_grains_too_close_for_the_inverse_square_distance_stay_finite_and_separate():
+    """1e-160 m apart: |d|^2 = 1e-320 is below the smallest normal f64. Where such numbers
+    are kept (CUDA), its inverse is infinite, so the histories are turned about the unit
+    normal, not about d / |d|^2 (NaN); where they read as zero (Taichi on x86 and on
+    lavapipe), the grains part as coincident ones do."""
+    mat = td.Material()
+    sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50))
+    sim.add_particles([[0.0, 0.0, 0.0], [1e-160, 0.0, 0.0]])
+    with pytest.warns(UserWarning, match="start overlapping"):
+        sim.step(300)
+    s = sim.snapshot()
+    assert np.all(np.isfinite(s["position"])) and np.all(np.isfinite(s["velocity"]))
+    assert np.linalg.norm(s["position"][0] - s["position"][1]) > 2 * mat.radius
+    np.testing.assert_allclose(s["velocity"].sum(axis=0), 0, atol=1e-12)
+
+
 def test_exactly_touching_grains_feel_no_force():
     mat = td.Material()
     sim = td.Simulation(mat, td.Effects(gravity=None), dt=td.dt_fraction(mat, 50))

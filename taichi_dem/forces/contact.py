@@ -9,20 +9,26 @@ time; a slot that is off is compiled out. The same code serves a grain pair
 """
 import taichi as ti
 
+from ..laws.tangential import turn_into_plane
+
 
 @ti.func
-def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, theta_r, theta_tw, c,
-                     fx: ti.template()):
+def contact_response(delta, n, d, d_per_d2, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, theta_r,
+                     theta_tw, c, fx: ti.template()):
     """Loads on grain i from one contact, and the contact's updated history.
 
     Args:
         delta, n: overlap [m] and unit normal from the partner to grain i.
+        d, d_per_d2: a vector along n and ``d / |d|^2``, for turning the histories into the
+            contact plane (:func:`~taichi_dem.laws.tangential.turn_into_plane`): a grain pair's
+            separation, a wall's ``n`` and ``n``.
         v_ij: velocity of grain i minus the partner's (for a wall: its velocity
             at the contact point) [m/s].
         spin_i, spin_j: ``R_i omega_i x n`` and ``R_j omega_j x n`` (zero for a wall) [m/s].
         omega_rel: ``omega_i - omega_j`` [rad/s].
         r_star: the effective radius R* [m].
-        xi_t, theta_r, theta_tw: the contact's history (ignored where the effect is off).
+        xi_t, theta_r, theta_tw: the contact's history as stored (ignored where the effect
+            is off).
         c: the coefficient struct (the grains', or the wall's own material); fx: the
             compile-time Effects.
     Returns:
@@ -37,11 +43,14 @@ def contact_response(delta, n, v_ij, spin_i, spin_j, omega_rel, r_star, xi_t, th
     lever = n * 0
     roll = n * 0
     if ti.static(fx.on("tangential")):
+        xi_t = turn_into_plane(xi_t, d, d_per_d2)
         f_t, xi_t = ti.static(fx.law("tangential").response)(xi_t, v_ij, v_n, n, spin_i, spin_j, f_n_abs, c)
         force += f_t
         lever = -n.cross(f_t)
     # rolling resists the bending part of the relative rotation, twisting its part about n
     if ti.static(fx.on("rolling")):
+        if ti.static(fx.rolling_history):
+            theta_r = turn_into_plane(theta_r, d, d_per_d2)
         roll, theta_r = ti.static(fx.law("rolling").response)(theta_r, omega_rel, n, f_n_abs, r_star, c)
     if ti.static(fx.on("twisting")):
         moment, theta_tw = ti.static(fx.law("twisting").response)(theta_tw, omega_rel, n, f_n_abs, c)

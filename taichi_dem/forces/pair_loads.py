@@ -33,14 +33,24 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
         reach = radius_i + radius_j
         dist2 = d.norm_sqr()
         if dist2 < reach * reach:
-            # touching: normal from j to i (coincident centres: +z, since i < j)
+            # touching: normal from j to i (coincident centres: +z, since i < j); the
+            # histories are turned into the contact plane along d itself (d / |d|^2 comes
+            # before the square root), unless |d|^2 is too small for its inverse
             dist = ti.sqrt(dist2)
+            inv_dist2 = 1 / dist2
             n = ti.Vector([0, 0, 1], dt=state.real)
+            along = n
+            along_per_d2 = n
             if dist > 0:
                 n = d * (1 / dist)
+                along = n
+                along_per_d2 = n
+                if not ti.math.isinf(inv_dist2):
+                    along = d
+                    along_per_d2 = d * inv_dist2
             w_j = state.angular_velocity[j]
             f, lever, roll, xi, th, tw = contact_response(
-                reach - dist, n, v_i - state.velocity[j], radius_i * w_i.cross(n),
+                reach - dist, n, along, along_per_d2, v_i - state.velocity[j], radius_i * w_i.cross(n),
                 radius_j * w_j.cross(n), w_i - w_j, radius_i * radius_j / reach,
                 history_value(pool.xi_t, fx.tangential, s, zero),
                 history_value(pool.theta_r, fx.rolling_history, s, zero),

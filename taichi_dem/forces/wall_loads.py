@@ -19,7 +19,7 @@ def wall_contact(i, slot, delta, n, v_wall, omega_wall, state: ti.template(), wa
         radius_i = state.radius[i]
         at = ti.Vector([i, slot])
         f, lever, roll, xi, th, tw = contact_response(
-            delta, n, state.velocity[i] - v_wall, radius_i * w_i.cross(n), zero,
+            delta, n, n, n, state.velocity[i] - v_wall, radius_i * w_i.cross(n), zero,
             w_i - omega_wall, radius_i,
             history_value(walls.xi_t, fx.tangential, at, zero),
             history_value(walls.theta_r, fx.rolling_history, at, zero),

@@ -26,7 +26,8 @@ import math
 from typing import Callable
 
 #: The slots, in the order a contact applies them, and each one's ``response`` signature
-#: (the ``ti.func`` a law gives; ``c`` is the struct row of the contact's coefficients):
+#: (the ``ti.func`` a law gives; ``c`` is the struct row of the contact's coefficients;
+#: ``xi_t`` and ``theta_r`` come already turned into the contact plane):
 SLOTS = {
     "normal": "response(delta, v_n, r_star, c, limit_damping: ti.template()) -> f_n",
     "tangential": "response(xi_t, v_ij, v_n, n, spin_i, spin_j, f_n_abs, c) -> (f_t, xi_t)",

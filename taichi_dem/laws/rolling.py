@@ -25,10 +25,19 @@ def rolling_torque_sds(theta_r, omega_roll, n, f_n_abs, r_star, k_r, gamma_r, mu
     """Eqs. (5)-(6): torque on grain i [N m] and the updated ``theta_r`` [rad].
 
     ``theta_r`` is first turned into the current tangent plane (as ``xi_t``), then
-    ``theta_r += omega_roll dt``; trial ``tau* = -k_r theta_r - gamma_r omega_roll``;
-    capped at ``mu_r |F_n| R*``, with the spring reset while slipping.
+    integrated (:func:`rolling_torque_sds_in_plane`).
     """
-    theta = rotate_into_plane(theta_r, n) + omega_roll * dt
+    return rolling_torque_sds_in_plane(rotate_into_plane(theta_r, n), omega_roll, f_n_abs, r_star,
+                                       k_r, gamma_r, mu_r, dt)
+
+
+@ti.func
+def rolling_torque_sds_in_plane(theta_r, omega_roll, f_n_abs, r_star, k_r, gamma_r, mu_r, dt):
+    """Eqs. (5)-(6) for a ``theta_r`` already in the tangent plane: ``theta_r += omega_roll
+    dt``; trial ``tau* = -k_r theta_r - gamma_r omega_roll``; capped at ``mu_r |F_n| R*``,
+    with the spring reset while slipping.
+    """
+    theta = theta_r + omega_roll * dt
     tau = -k_r * theta - gamma_r * omega_roll
     trial_sq = tau.norm_sqr()
     cap = mu_r * f_n_abs * r_star
@@ -53,9 +62,10 @@ def response_viscous(theta_r, omega_rel, n, f_n_abs, r_star, c):
 
 @ti.func
 def response_sds(theta_r, omega_rel, n, f_n_abs, r_star, c):
-    """The rolling slot's signature for ``"sds"``, eqs. (5)-(6) with the row's coefficients."""
-    return rolling_torque_sds(theta_r, bending(omega_rel, n), n, f_n_abs, r_star,
-                              c.k_r, c.gamma_r, c.mu_r, c.dt)
+    """The rolling slot's signature for ``"sds"``, eqs. (5)-(6) with the row's coefficients,
+    for a ``theta_r`` already turned into the tangent plane (``contact_response`` does it)."""
+    return rolling_torque_sds_in_plane(theta_r, bending(omega_rel, n), f_n_abs, r_star,
+                                       c.k_r, c.gamma_r, c.mu_r, c.dt)
 
 
 def _stability_sds(pair):

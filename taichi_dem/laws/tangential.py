@@ -11,17 +11,27 @@ from .registry import Coefficient, History, SubModel, register
 
 
 @ti.func
-def rotate_into_plane(history, n):
-    """Project ``history`` onto the plane normal to unit ``n``, keeping its length.
+def turn_into_plane(history, d, d_per_d2):
+    """Project ``history`` onto the plane normal to ``d``, keeping its length:
+    ``history - (history . d) d / |d|^2``, rescaled, with ``d_per_d2 = d / |d|^2``.
 
-    A history parallel to ``n`` (no in-plane part) becomes zero.
+    ``d`` need not be a unit vector: a grain pair passes its separation, so that the
+    projection waits on one division, not on the square root and the division of the unit
+    normal (``d = d_per_d2 = n`` for a unit ``n``). A history parallel to ``d`` (no in-plane
+    part) becomes zero.
     """
-    in_plane = history - history.dot(n) * n
+    in_plane = history - history.dot(d) * d_per_d2
     new_sq = in_plane.norm_sqr()
     result = in_plane * 0
     if new_sq > 0:
         result = in_plane * ti.sqrt(history.norm_sqr() / new_sq)
     return result
+
+
+@ti.func
+def rotate_into_plane(history, n):
+    """Project ``history`` onto the plane normal to unit ``n``, keeping its length."""
+    return turn_into_plane(history, n, n)
 
 
 @ti.func
@@ -40,13 +50,20 @@ def tangential_force(xi_t, v_t, n, f_n_abs, k_t, gamma_t, mu, dt):
     """Eqs. (3)-(4): force on grain i [N] and the updated spring ``xi_t`` [m].
 
     The history is first rotated into the current contact plane, then
+    integrated (:func:`tangential_force_in_plane`)."""
+    return tangential_force_in_plane(rotate_into_plane(xi_t, n), v_t, f_n_abs, k_t, gamma_t, mu, dt)
+
+
+@ti.func
+def tangential_force_in_plane(xi_t, v_t, f_n_abs, k_t, gamma_t, mu, dt):
+    """Eqs. (3)-(4) for a history ``xi_t`` already in the contact plane: it is
     integrated (``xi_t += v_t dt``). While sliding (``|F_t*| > mu |F_n|``) the
     force is capped and the spring reset to ``-(F_t + gamma_t v_t) / k_t``.
     A zero trial force is never capped, so a zero force stays zero (the division by its length
     is computed but not used). Selects, not branches: in a flowing scene whether a contact
     slides changes from pair to pair, in no order a CPU can predict.
     """
-    xi = rotate_into_plane(xi_t, n) + v_t * dt
+    xi = xi_t + v_t * dt
     f_t = -k_t * xi - gamma_t * v_t
     trial_sq = f_t.norm_sqr()
     cap = mu * f_n_abs
@@ -58,9 +75,10 @@ def tangential_force(xi_t, v_t, n, f_n_abs, k_t, gamma_t, mu, dt):
 
 @ti.func
 def response(xi_t, v_ij, v_n, n, spin_i, spin_j, f_n_abs, c):
-    """The tangential slot's signature: eqs. (2)-(4) with the row's coefficients."""
+    """The tangential slot's signature: eqs. (2)-(4) with the row's coefficients, for a
+    history already turned into the contact plane (``contact_response`` does it)."""
     v_t = sliding_velocity(v_ij, v_n, n, spin_i, spin_j)
-    return tangential_force(xi_t, v_t, n, f_n_abs, c.k_t, c.gamma_t, c.mu, c.dt)
+    return tangential_force_in_plane(xi_t, v_t, f_n_abs, c.k_t, c.gamma_t, c.mu, c.dt)
 
 
 def _stability(pair):
