@@ -7,8 +7,9 @@ arrays: the grain fields in the simulation's own precision and order in memory
 (positions relative to its origin, so nothing is rounded) with the indices the
 grains were added as, the contact lists with their history, and the
 wall-contact histories. ``restore`` rebuilds the neighbour lists from
-the saved positions and carries the saved histories into them. Forces sum only
-touching pairs, in partner order, whatever the rebuild schedule, so a resumed
+the saved positions and carries the saved histories into them. Forces sum the
+touching pairs (a listed pair that does not touch adds an exact zero), in partner
+order, whatever the rebuild schedule, so a resumed
 run follows the uninterrupted one bit for bit. :mod:`taichi_dem.io.checkpoint`
 writes the dict to a file.
 """
