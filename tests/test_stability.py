@@ -41,7 +41,8 @@ def test_coincident_grains_get_a_defined_normal_and_separate():
 
 def test_grains_too_close_for_the_inverse_square_distance_stay_finite_and_separate():
     """1e-160 m apart: |d|^2 = 1e-320 is below the smallest normal f64. Where such numbers
-    are kept (CUDA), its inverse is infinite, so the histories are turned about the unit
+    are kept (CUDA), its inverse is infinite (as is any above f32's largest, which is where
+    Taichi's isinf, testing in f32, says so), so the histories are turned about the unit
     normal, not about d / |d|^2 (NaN); where they read as zero (Taichi on x86 and on
     lavapipe), the grains part as coincident ones do."""
     mat = td.Material()

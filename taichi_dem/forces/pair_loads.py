@@ -35,7 +35,8 @@ def own_pair_loads(i, state: ti.template(), pool: ti.template(), periodic: ti.te
         if dist2 < reach * reach:
             # touching: normal from j to i (coincident centres: +z, since i < j); the
             # histories are turned into the contact plane along d itself (d / |d|^2 comes
-            # before the square root), unless |d|^2 is too small for its inverse
+            # before the square root), unless 1 / |d|^2 is infinite (isinf tests in Taichi's
+            # default float type, f32: |d| below ~5e-20 m)
             dist = ti.sqrt(dist2)
             inv_dist2 = 1 / dist2
             n = ti.Vector([0, 0, 1], dt=state.real)
