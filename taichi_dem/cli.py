@@ -77,6 +77,13 @@ def info() -> str:
         if not source.startswith("from "):          # a number given: say what the CPUs allow
             source += f"; usable: {usable_cpus().source}"
         threads = f"{n} Taichi CPU thread{'s' if n != 1 else ''} ({source})"
+        if n > 1:
+            from .core import pinning
+            from .core.workers import team_size
+            team = team_size(n)
+            threads += (f"; a team of {team} workers, " + (f"pinned one to each of CPUs {pinning.pinned_cpus}"
+                        if pinning.pinned_cpus else "not pinned (TAICHI_DEM_PIN_THREADS=0, or the "
+                        "workers do not fill the affinity mask)") if team > 1 else "; one worker")
     else:
         threads = "GPU: every loop parallel"
     lines = [
