@@ -52,6 +52,7 @@ from ..export.granular_model import drum_box, model_vars, write_data
 from ..scenes import drum as drum_scene
 
 from . import cache_dir, dense_bed
+from ..core import pinning
 from ..core.arguments import positive_int
 
 HERE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "lammps")
@@ -59,14 +60,27 @@ FULL = dense_bed.EFFECT_SETS["full (+ rolling sds)"]
 SCENES = {"bed": ("bed",), "drum": ("drum",), "both": ("bed", "drum")}
 
 
+# How mpirun places LAMMPS's ranks: one to a core, as Open MPI does by default for 2 ranks (the
+# default drum ran 1.11x as fast bound as not, the bed 1.02x: 6 alternating runs of each). Where
+# binding fails (a machine that cannot bind), the ranks run free, and the page says so.
+MPI_BINDING = ["core"]
+
+
+def mpirun(ranks):
+    return ["mpirun", "--allow-run-as-root", "--oversubscribe", "--bind-to", MPI_BINDING[0], "-np", str(ranks)]
+
+
 def run_lammps(deck, variables, ranks, workdir):
     cmd = ["lmp", "-in", os.path.join(HERE, deck), "-log", "none"]
     for k, v in variables.items():
         cmd += ["-var", k, str(v)]
-    if ranks > 1:
-        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "--bind-to", "none", "-np", str(ranks)] + cmd
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    out = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, env=env)
+    out = subprocess.run((mpirun(ranks) if ranks > 1 else []) + cmd, cwd=workdir, capture_output=True,
+                         text=True, env=env)
+    if out.returncode != 0 and ranks > 1 and MPI_BINDING[0] != "none":
+        MPI_BINDING[0] = "none"
+        print(f"(mpirun could not bind the ranks to cores; they run unbound: {out.stderr.strip()[-200:]})")
+        return run_lammps(deck, variables, ranks, workdir)
     if out.returncode != 0:
         raise RuntimeError(f"lammps failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
     return out.stdout
@@ -108,7 +122,8 @@ def lammps_rate(text: str) -> float:
 
 def taichi_label(sim) -> str:
     workers = sim._team.workers
-    return f"taichi_dem {td.core.backend.cpu_threads()} threads, {workers} worker{'s' if workers > 1 else ''}"
+    pinned = ", one a CPU" if workers > 1 and pinning.pinned_cpus else ""
+    return f"taichi_dem {td.core.backend.cpu_threads()} threads, {workers} worker{'s' if workers > 1 else ''}{pinned}"
 
 
 def alternate(lammps, sim, steps, repeats):
@@ -141,7 +156,8 @@ def verdict(rates, balance, disagreement):
     for k, v in rates.items():
         print(f"| {k} | {med[k]:.3e} | {', '.join(f'{x:.2e}' for x in v)} |")
     worst = max(balance)
-    print(f"\nLAMMPS grains per rank, max / mean: {worst:.3f} at worst over the 2-rank runs")
+    print(f"\nLAMMPS grains per rank, max / mean: {worst:.3f} at worst over the 2-rank runs "
+          f"(mpirun --bind-to {MPI_BINDING[0]})")
     if worst > MAX_IMBALANCE:
         print(f"LAMMPS's 2 ranks are unbalanced (max / mean grains {worst:.2f} > {MAX_IMBALANCE}): "
               "the ratio is not reported")
