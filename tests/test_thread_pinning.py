@@ -15,9 +15,13 @@ def test_the_busiest_threads_other_than_the_main_one():
     before = {main: 0.0, 11: 1.0, 12: 2.0, 13: 0.0}
     after = {main: 9.0, 11: 1.9, 12: 2.95, 13: 0.1, 14: 0.2}        # 14: started since
     assert pinning.busiest_threads(before, after, 1.0, 2) == [12, 11]
-    # a thread that ran for less than half the launch is no worker of it: nothing is named
+    # fewer threads that ran for a fifth of the launch than asked for: nothing is named
     assert pinning.busiest_threads(before, after, 1.0, 3) is None
     assert pinning.busiest_threads(before, {main: 5.0, 11: 2.0}, 1.0, 2) is None
+    # a third thread nearly as busy as the two: they are not told apart
+    assert pinning.busiest_threads(before, {**after, 14: 0.5}, 1.0, 2) is None
+    # other processes took part of the CPUs: the two ran a third of the launch each
+    assert pinning.busiest_threads(before, {main: 0.1, 11: 1.3, 12: 2.35, 13: 0.02}, 1.0, 2) == [12, 11]
 
 
 def _two_cpus():

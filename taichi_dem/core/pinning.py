@@ -1,13 +1,14 @@
 """CPU workers pinned one to a CPU, where a team has a worker for every CPU the process may use.
 
 A team's workers (:mod:`taichi_dem.core.workers`) meet at a spinning barrier twice a step, every
-few tens of microseconds. Between launches Taichi's pool threads sleep, and Linux wakes a thread
-on whichever CPU it sees fit, at times the one the other worker runs on: then each meeting waits
-for the scheduler to switch them (a worker yields after about 16 000 spins) until the load
-balancer moves one away. Runs that pause (a frame or a checkpoint written, another process run,
-as ``taichi-dem bench lammps`` alternates the codes) pay for it: the default drum, 3232-step runs
-each after a LAMMPS run, stepped at 1.31e7 particle-steps/s pinned against 9.68e6 free (the
-2-core VM, 8 rounds of each, alternating, in one process).
+few tens of microseconds, so a worker that does not have a CPU of its own holds up the other at
+every meeting. Between launches Taichi's pool threads sleep, and Linux wakes each on a CPU of its
+choosing. Runs that pause (a frame or a checkpoint written, another process run, as
+``taichi-dem bench lammps`` alternates the codes) stepped much slower free than pinned: on the
+2-core VM, the default drum's 3232-step runs, each after a 0.5 s pause, at 1.75e7 pinned against
+8.55e6 particle-steps/s free (8 rounds each, alternating, one process), and each after a LAMMPS
+run at 1.31e7 against 9.68e6; back to back, without pauses, alike (1.01; the 10 000-grain bed
+0.99, and 1.04 after pauses). Which placement made the free runs slow was not traced.
 
 So when a team has as many workers as the process's affinity mask has CPUs (the default thread
 count, unless a cgroup quota allows fewer), the threads that run it (Taichi's CPU thread pool:
@@ -25,7 +26,9 @@ import sys
 import time
 
 TASKS = "/proc/self/task"
-BUSY_SHARE = 0.5        # the least share of the barrier launch a pool thread must have run for
+BUSY_SHARE = 0.2        # the least share of the barrier launch a pool thread must have run for
+APART = 3.0             # ... and how many times longer than any other thread (but the main one)
+ATTEMPTS = 3            # barrier launches tried (other busy processes can blur one)
 
 pinned_cpus: list[int] | None = None     # the CPUs the current runtime's pool threads are pinned to
 
@@ -58,12 +61,15 @@ def thread_cpu_seconds() -> dict[int, float]:
 
 def busiest_threads(before: dict, after: dict, elapsed: float, count: int) -> list[int] | None:
     """The ``count`` threads other than the main one that ran longest between the two readings
-    of :func:`thread_cpu_seconds`, if each ran for at least BUSY_SHARE of ``elapsed`` [s]."""
+    of :func:`thread_cpu_seconds`, if each ran for at least BUSY_SHARE of ``elapsed`` [s] and
+    APART times as long as the next busiest thread; else None (not told apart)."""
     main = os.getpid()
-    ran = sorted(((after[t] - before.get(t, 0.0), t) for t in after if t != main), reverse=True)[:count]
-    if len(ran) < count or any(seconds < BUSY_SHARE * elapsed for seconds, _ in ran):
+    ran = sorted(((after[t] - before.get(t, 0.0), t) for t in after if t != main), reverse=True)
+    if len(ran) < count or any(seconds < BUSY_SHARE * elapsed for seconds, _ in ran[:count]):
         return None
-    return [t for _, t in ran]
+    if len(ran) > count and ran[count - 1][0] < APART * ran[count][0]:
+        return None
+    return [t for _, t in ran[:count]]
 
 
 def pin_team_threads(run_team, workers: int) -> list[int] | None:
@@ -77,12 +83,15 @@ def pin_team_threads(run_team, workers: int) -> list[int] | None:
     allowed = sorted(os.sched_getaffinity(0))
     if len(allowed) != workers:
         return None
-    before = thread_cpu_seconds()
-    start = time.perf_counter()
-    run_team()
-    elapsed = time.perf_counter() - start
-    threads = busiest_threads(before, thread_cpu_seconds(), elapsed, workers)
-    if threads is None:
+    for _ in range(ATTEMPTS):
+        before = thread_cpu_seconds()
+        start = time.perf_counter()
+        run_team()
+        elapsed = time.perf_counter() - start
+        threads = busiest_threads(before, thread_cpu_seconds(), elapsed, workers)
+        if threads is not None:
+            break
+    else:
         return None
     try:
         for tid, cpu in zip(threads, allowed):
