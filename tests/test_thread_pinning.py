@@ -38,6 +38,7 @@ import json, os
 os.sched_setaffinity(0, set(%r))
 from taichi_dem import backend
 from taichi_dem.core import pinning, workers
+pinning.PROBE_SLOWEST = 5.0     # the other test processes may keep the CPUs busy: pin all the same
 backend.init()
 team = workers.team_size(backend.cpu_threads())
 masks = {}

@@ -29,6 +29,9 @@ TASKS = "/proc/self/task"
 BUSY_SHARE = 0.2        # the least share of the barrier launch a pool thread must have run for
 APART = 3.0             # ... and how many times longer than any other thread (but the main one)
 ATTEMPTS = 3            # barrier launches tried (other busy processes can blur one)
+PROBE_MEETINGS = 10_000     # a first launch, to size the measured one
+PROBE_SLOWEST = 0.02        # [s] the probe's longest: slower, the CPUs are busy with others (no pin)
+MEASURED_SECONDS = 0.03     # the measured launch's length
 
 pinned_cpus: list[int] | None = None     # the CPUs the current runtime's pool threads are pinned to
 
@@ -73,9 +76,10 @@ def busiest_threads(before: dict, after: dict, elapsed: float, count: int) -> li
 
 
 def pin_team_threads(run_team, workers: int) -> list[int] | None:
-    """Pin the threads that run ``run_team()`` (a launch in which ``workers`` workers only meet
-    at barriers) one to each CPU of the affinity mask, where the mask has ``workers`` CPUs.
-    Returns the CPUs, in the order of the threads, or None where nothing was pinned."""
+    """Pin the threads that run ``run_team(meetings)`` (a launch in which ``workers`` workers only
+    meet at barriers) one to each CPU of the affinity mask, where the mask has ``workers`` CPUs.
+    Returns the CPUs, in the order of the threads, or None where nothing was pinned (also where
+    the meetings are slow: other processes busy on the CPUs, so that the measure is blurred)."""
     global pinned_cpus
     pinned_cpus = None              # this runtime's pool: not pinned until it is
     if workers < 2 or not enabled():
@@ -83,10 +87,16 @@ def pin_team_threads(run_team, workers: int) -> list[int] | None:
     allowed = sorted(os.sched_getaffinity(0))
     if len(allowed) != workers:
         return None
+    start = time.perf_counter()
+    run_team(PROBE_MEETINGS)
+    probe = time.perf_counter() - start
+    if probe > PROBE_SLOWEST:
+        return None
+    meetings = int(min(100, MEASURED_SECONDS / max(probe, 1e-6)) * PROBE_MEETINGS)
     for _ in range(ATTEMPTS):
         before = thread_cpu_seconds()
         start = time.perf_counter()
-        run_team()
+        run_team(meetings)
         elapsed = time.perf_counter() - start
         threads = busiest_threads(before, thread_cpu_seconds(), elapsed, workers)
         if threads is not None:

@@ -48,7 +48,6 @@ YIELD_AFTER = 1 << 14   # spins (2-5 ns each) before a waiting worker gives its 
 YIELD_SPINS = 256       # what one yield (a system call: ~2 us here) counts against the spin limit
 PAD = 16                # i32 entries between two workers' counters (a cache line each)
 BARRIERS_PER_REBUILD = 16   # at least those of HashGrid.build_lists (13), plus one per mesh
-PIN_MEETINGS = 300_000      # barriers of the launch that finds the threads to pin (0.1-0.2 us each)
 
 _checked: dict = {}
 
@@ -231,7 +230,7 @@ def team_size(threads: int) -> int:
         failed = _meet(team, 100)
         if not failed:
             # the threads that ran the meeting, pinned one to a CPU where they fill the mask
-            pinning.pin_team_threads(lambda: _meet(team, PIN_MEETINGS), threads)
+            pinning.pin_team_threads(lambda meetings: _meet(team, meetings), threads)
         group.destroy()
         if failed:
             warnings.warn(f"{threads} CPU workers did not meet at a barrier (Taichi did not give each its own "
