@@ -1,5 +1,20 @@
-"""Small scene builders shared by the tests (numpy-seeded, no Taichi randomness)."""
+"""Small scene builders shared by the tests (numpy-seeded, no Taichi randomness), and the CPUs
+the tests that pin threads may use."""
+import os
+
 import numpy as np
+import pytest
+
+
+def two_cpus():
+    """The CPUs of this process's affinity mask, sorted; skips the test where there are no masks
+    or only one CPU."""
+    if not hasattr(os, "sched_setaffinity"):
+        pytest.skip("no affinity masks on this platform")
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        pytest.skip("one CPU: nothing to pin down to")
+    return cpus
 
 
 def lattice_cluster(n_side, radius, spacing_factor=2.6, speed=0.3, seed=0, box=None):

@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from helpers import two_cpus
 from taichi_dem.core import backend, cpus, workers
 from taichi_dem.core.cpus import usable_cpus
 
@@ -82,15 +83,6 @@ def test_this_machine():
     assert backend.cpu_threads() >= 1
 
 
-def _two_cpus():
-    if not hasattr(os, "sched_setaffinity"):
-        pytest.skip("no affinity masks on this platform")
-    cpus = sorted(os.sched_getaffinity(0))
-    if len(cpus) < 2:
-        pytest.skip("one CPU: nothing to pin down to")
-    return cpus
-
-
 def _run(script, tmp_path, **env):
     environ = {k: v for k, v in os.environ.items() if k != "TAICHI_DEM_THREADS"}
     environ.update(env)
@@ -114,7 +106,7 @@ print(json.dumps(dict(threads=backend.cpu_threads(), source=backend.threads_sour
 
 
 def test_one_cpu_in_the_affinity_mask_gives_one_thread(tmp_path):
-    cpus = _two_cpus()
+    cpus = two_cpus()
     got = _run(PINNED_INIT % cpus[0], tmp_path)
     assert got["threads"] == 1 and "affinity mask: 1 CPU" in got["source"]
     assert got["serial_below"] == backend.SERIAL_BELOW_FEW_THREADS
@@ -161,7 +153,7 @@ def test_two_workers_on_one_cpu_still_meet(tmp_path):
     gives the CPU away after ``YIELD_AFTER`` spins needs those spins and a switch (0.07 s). The
     bound: per meeting 8 x the time of YIELD_AFTER spins alone + 1 ms for the switches, + 2 s.
     The second run loads the kernel from Taichi's offline cache (its call address is fixed)."""
-    cpus = _two_cpus()
+    cpus = two_cpus()
     for run in ("compiled", "cached"):
         got = _run(PINNED_MEETINGS % (cpus[0], ROUNDS), tmp_path)
         if not got["yields"]:

@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from helpers import two_cpus
 from taichi_dem.core import pinning
 
 
@@ -25,12 +26,9 @@ def test_the_busiest_threads_other_than_the_main_one():
 
 
 def _two_cpus():
-    if not hasattr(os, "sched_setaffinity") or not sys.platform.startswith("linux"):
-        pytest.skip("no affinity masks on this platform")
-    cpus = sorted(os.sched_getaffinity(0))
-    if len(cpus) < 2:
-        pytest.skip("one CPU: nothing to pin one worker a CPU on")
-    return cpus[:2]
+    if not sys.platform.startswith("linux"):
+        pytest.skip("threads are pinned on Linux only")
+    return two_cpus()[:2]
 
 
 TEAM = """
