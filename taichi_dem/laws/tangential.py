@@ -59,17 +59,20 @@ def tangential_force_in_plane(xi_t, v_t, f_n_abs, k_t, gamma_t, mu, dt):
     """Eqs. (3)-(4) for a history ``xi_t`` already in the contact plane: it is
     integrated (``xi_t += v_t dt``). While sliding (``|F_t*| > mu |F_n|``) the
     force is capped and the spring reset to ``-(F_t + gamma_t v_t) / k_t``.
-    A zero trial force is never capped, so a zero force stays zero (the division by its length
-    is computed but not used). Selects, not branches: in a flowing scene whether a contact
-    slides changes from pair to pair, in no order a CPU can predict.
+    A zero trial force is never capped, so a zero force stays zero.
+    A branch, not selects: the cap's square root and two divisions are then computed for
+    the sliding contacts only. Most contacts of a dense bed stick, and that saves ~4 % of
+    its step; in a flowing drum, where whether a contact slides changes from pair to pair in
+    no order a CPU predicts, the branch costs ~1 % (docs/performance.md).
     """
     xi = xi_t + v_t * dt
     f_t = -k_t * xi - gamma_t * v_t
     trial_sq = f_t.norm_sqr()
     cap = mu * f_n_abs
-    sliding = trial_sq > cap * cap
-    f_t = ti.select(sliding, f_t * (cap / ti.sqrt(trial_sq)), f_t)
-    xi = ti.select(sliding and k_t > 0, -(f_t + gamma_t * v_t) / k_t, xi)
+    if trial_sq > cap * cap:
+        f_t = f_t * (cap / ti.sqrt(trial_sq))
+        if k_t > 0:
+            xi = -(f_t + gamma_t * v_t) / k_t
     return f_t, xi
 
 
