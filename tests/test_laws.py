@@ -104,6 +104,33 @@ def test_coulomb_cap_keeps_trial_direction_and_resets_spring():
     np.testing.assert_allclose(-k_t * new_xi - gamma_t * v_t, f, rtol=1e-12, atol=1e-18)
 
 
+@pytest.mark.parametrize("ratio", [0.99, 1.01])
+def test_coulomb_cap_acts_exactly_above_mu_fn(ratio):
+    # a spring history whose trial force is 1 % below or above mu F_n = 0.05 N: the first is
+    # the spring force itself (the contact sticks), the second is cut to the cap
+    f_n, mu, k_t = 0.1, 0.5, 6e3
+    xi = np.array([ratio * mu * f_n / k_t, 0.0, 0.0])
+    f, new_xi = tangential(xi, (0, 0, 0), f_n=f_n, k_t=k_t, mu=mu)
+    if ratio < 1:
+        np.testing.assert_allclose(f, -k_t * xi, rtol=1e-15)
+        np.testing.assert_allclose(new_xi, xi, rtol=1e-15)
+    else:
+        np.testing.assert_allclose(f, [-mu * f_n, 0, 0], rtol=1e-14)
+        np.testing.assert_allclose(new_xi, [mu * f_n / k_t, 0, 0], rtol=1e-14)
+
+
+@pytest.mark.parametrize("ratio", [0.99, 1.01])
+def test_rolling_cap_acts_exactly_above_mu_r_fn_rstar(ratio):
+    o = _out()
+    f_n, r_star, mu_r, k_r = 0.01, 5e-4, 0.05, 1e-6          # cap = 2.5e-7 N m
+    theta = np.array([0.0, 0.0, ratio * mu_r * f_n * r_star / k_r])
+    _rolling(o, vec3(theta), vec3(0, 0, 0), vec3(1, 0, 0), f_n, r_star, k_r, 1e-8, mu_r, 1e-6)
+    tau, th = o[0].to_numpy(), o[1].to_numpy()
+    expected = -k_r * theta if ratio < 1 else np.array([0, 0, -mu_r * f_n * r_star])
+    np.testing.assert_allclose(tau, expected, rtol=1e-14)
+    np.testing.assert_allclose(th, -tau / k_r, rtol=1e-14)
+
+
 def test_zero_trial_force_gives_zero_force_without_nan():
     f, xi = tangential((0, 0, 0), (0, 0, 0), f_n=0.0)
     assert np.all(f == 0) and np.all(xi == 0)
